@@ -87,7 +87,7 @@ def _timed_repeats(fn, path: Path, repeat: int) -> tuple[list[float], list[float
 
 
 def _worker(kind: str, spec: dict) -> dict:
-    from substrate.design import Design
+    from substrate.model.design import Design
 
     path = Path(spec["path"])
     repeat = spec["repeat"]
@@ -99,7 +99,7 @@ def _worker(kind: str, spec: dict) -> dict:
             from substrate.export.step import write_step
 
             walls, cpus, _ = _timed_repeats(
-                lambda: write_step(design, path, polarity=POLARITY), path, repeat)
+                lambda: write_step(design, path, polarity=POLARITY)[0], path, repeat)
         else:
             from substrate.export.stl import write_stl
 

@@ -24,7 +24,7 @@ import os
 import time
 from pathlib import Path
 
-from substrate.design import Design
+from substrate.model.design import Design
 
 __all__ = ["naive_route"]
 

@@ -23,7 +23,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from substrate.errors import DesignError
+from substrate.errors import OptionError
+from substrate.model.design import parse_wxh
 
 from .artwork import Artwork, Layer, PageTransform, Piece, rect_piece, text_pieces, text_size
 
@@ -55,12 +56,12 @@ def parse_sheet(text: str) -> tuple[float, float]:
     if t in SHEETS:
         return SHEETS[t]
     try:
-        w, h = (float(v) for v in t.replace("×", "x").split("x"))
+        w, h = parse_wxh(t)
     except ValueError:
-        raise DesignError(f"sheet={text!r} must be one of {', '.join(SHEETS)} or WIDTHxHEIGHT "
+        raise OptionError(f"sheet={text!r} must be one of {', '.join(SHEETS)} or WIDTHxHEIGHT "
                           "in mm") from None
     if not (math.isfinite(w) and math.isfinite(h) and w >= 60 and h >= 60):
-        raise DesignError(f"sheet={text!r} must be at least 60 x 60 mm")
+        raise OptionError(f"sheet={text!r} must be at least 60 x 60 mm")
     return (w, h)
 
 
@@ -110,7 +111,7 @@ def calibration_artwork(sheet_mm: tuple[float, float], *, scale_x: float = 1.0,
     lx = int((W - ox - m - vern) // BAR_STEP_MM * BAR_STEP_MM)
     ly = int((H - oy - m - vern - 40.0) // BAR_STEP_MM * BAR_STEP_MM)
     if min(lx, ly) < BAR_STEP_MM:
-        raise DesignError(f"sheet {W:g} x {H:g} mm is too small for calibration bars")
+        raise OptionError(f"sheet {W:g} x {H:g} mm is too small for calibration bars")
     layer = Layer("scale")
     layer.add(_bar(lx, (ox, oy), True))
     layer.add(_bar(ly, (ox - 4.0, oy + 8.0), False))

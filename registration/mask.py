@@ -1,4 +1,4 @@
-"""The mask's registration artwork, its fiducial table, and the build stage that writes them.
+"""The mask's registration artwork and its fiducial table.
 
 The page is the plate: ``size_mm`` wide and high, so a film cut along the printed outline
 lies on the part edge to edge, and part coordinates are page coordinates before mirror and
@@ -27,27 +27,44 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from substrate.errors import DesignError
-from substrate.io import atomic_write_text
+from substrate.errors import DesignError, OptionError
+from substrate.model.polarity import Polarity
 
 from .artwork import Artwork, Layer, PageTransform, Piece, rect_piece, ring_piece, text_pieces
 from .artwork import text_size as _text_size
-from .fiducials import (FEATURE_GAP_MM, FIELD_GAP_MM, FRAME_INNER, FRAME_OUTER, MARK_KINDS,
-                        MASK_LINE_MM,
-                        PAGE_GAP_MM, VERNIER_BAR_MM, VERNIER_INDEX_MM, VERNIER_KINDS,
-                        VERNIER_LABEL_EVERY, VERNIER_LABEL_GAP_MM, VERNIER_LABEL_MM,
-                        VERNIER_STEP_MM, Fiducial, Stadium, _bbox, _box,
-                        _stadium_polygon, outline, place_fiducials)
+from .fiducials import (
+    FEATURE_GAP_MM,
+    FIELD_GAP_MM,
+    FRAME_INNER,
+    FRAME_OUTER,
+    MARK_KINDS,
+    MASK_LINE_MM,
+    PAGE_GAP_MM,
+    VERNIER_BAR_MM,
+    VERNIER_INDEX_MM,
+    VERNIER_KINDS,
+    VERNIER_LABEL_EVERY,
+    VERNIER_LABEL_GAP_MM,
+    VERNIER_LABEL_MM,
+    VERNIER_STEP_MM,
+    Fiducial,
+    Stadium,
+    _bbox,
+    _box,
+    _stadium_polygon,
+    outline,
+    place_fiducials,
+)
 
 if TYPE_CHECKING:
-    from substrate.build import BuildContext
-    from substrate.design import Design
+    from substrate.model.design import Design
 
 log = logging.getLogger(__name__)
 
-__all__ = ["mask_artwork", "fiducials_csv", "stage_mask", "TONER_SIDES", "LATTICE_MODES",
+__all__ = ["MaskOptions", "mask_artwork", "fiducials_csv", "TONER_SIDES", "LATTICE_MODES",
            "MAX_SCALE_ERROR", "check_mask_options", "CSV_COLUMNS"]
 
 TONER_SIDES = ("down", "up")
@@ -193,14 +210,37 @@ def check_mask_options(toner_side: str, scale_x: float, scale_y: float,
                        lattice: str = "none") -> None:
     """Refuse bad mask options (the message names the value and the rule)."""
     if toner_side not in TONER_SIDES:
-        raise DesignError(f"toner-side={toner_side!r} must be one of {', '.join(TONER_SIDES)}")
+        raise OptionError(f"toner-side={toner_side!r} must be one of {', '.join(TONER_SIDES)}")
     for name, v in (("scale-x", scale_x), ("scale-y", scale_y)):
         if not (isinstance(v, (int, float)) and math.isfinite(v)
                 and abs(v - 1) <= MAX_SCALE_ERROR):
-            raise DesignError(f"{name}={v!r} must be a measured printer factor within "
+            raise OptionError(f"{name}={v!r} must be a measured printer factor within "
                               f"{1 - MAX_SCALE_ERROR:g} .. {1 + MAX_SCALE_ERROR:g}")
     if lattice not in LATTICE_MODES:
-        raise DesignError(f"mask-lattice={lattice!r} must be one of {', '.join(LATTICE_MODES)}")
+        raise OptionError(f"mask-lattice={lattice!r} must be one of {', '.join(LATTICE_MODES)}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class MaskOptions:
+    """How the mask artwork is drawn; validated on construction."""
+
+    #: "down": toner on the dimples, artwork mirrored; "up": drawn as seen
+    toner_side: str = "down"
+    #: the printer's measured factors, printed / drawn length (``substrate calibration``)
+    scale_x: float = 1.0
+    scale_y: float = 1.0
+    #: extra layer: "none", "dots" (a dot at each dimple centre) or "rims" (each rim circle)
+    lattice: str = "none"
+    #: the part the mask is laid on
+    polarity: str = "substrate"
+    #: also write GDSII
+    gds: bool = False
+    #: list every dimple centre in the fiducials CSV
+    csv_dimples: bool = False
+
+    def __post_init__(self) -> None:
+        check_mask_options(self.toner_side, self.scale_x, self.scale_y, self.lattice)
+        object.__setattr__(self, "polarity", Polarity.parse(self.polarity).value)
 
 
 def mask_artwork(design: Design, fiducials: list[Fiducial] | None = None, *,
@@ -219,8 +259,7 @@ def mask_artwork(design: Design, fiducials: list[Fiducial] | None = None, *,
         JSON-ready facts: page, mirror mode, factors, bar lengths, read-out formulas.
     """
     check_mask_options(toner_side, scale_x, scale_y, lattice)
-    if polarity not in ("substrate", "master"):
-        raise DesignError(f"polarity={polarity!r} must be substrate or master")
+    polarity = Polarity.parse(polarity).value
     fids = place_fiducials(design) if fiducials is None else fiducials
     W, H = design.size_mm
     names = ("outline", "marks", "verniers", "pins", "scale", "text")
@@ -365,61 +404,3 @@ def fiducials_csv(design: Design, fids: list[Fiducial], t: PageTransform,
         rows += [f"D{i},dimple,{d:.6f},{x:.6f},{y:.6f},{u:.6f},{v:.6f}"
                  for i, ((x, y), (u, v)) in enumerate(zip(c.tolist(), m.tolist()))]
     return "\n".join(rows) + "\n"
-
-
-def _opt(options: dict[str, Any], key: str, default: Any) -> Any:
-    v = options.get(key)
-    return default if v is None else v
-
-
-def stage_mask(ctx: BuildContext) -> None:
-    """Build stage: mask artwork (PDF, SVG, DXF, optional GDSII) and the fiducial table."""
-    from .artwork import write_dxf, write_gds, write_pdf, write_svg
-
-    o = ctx.options
-    toner = _opt(o, "toner_side", "down")
-    sx, sy = float(_opt(o, "scale_x", 1.0)), float(_opt(o, "scale_y", 1.0))
-    lattice = _opt(o, "mask_lattice", "none")
-    lattice = {True: "dots", False: "none"}.get(lattice, lattice)
-    polarity = _opt(o, "mask_polarity", "substrate")
-    design = ctx.design
-    fids = place_fiducials(design)
-    ctx.progress(f"mask artwork: {len(fids)} registration features, toner side {toner}, "
-                 f"printer scale {sx:g} x {sy:g}")
-    art, t, info = mask_artwork(design, fids, toner_side=toner, scale_x=sx, scale_y=sy,
-                                polarity=polarity, lattice=lattice)
-    stem = f"{ctx.stem}_mask"
-    meta = {"page_mm": info["page_mm"], "toner_side": toner, "mirrored": info["mirrored"],
-            "printer_scale": info["printer_scale"]}
-    what = f"mask artwork, page = plate {design.size_mm[0]:g} x {design.size_mm[1]:g} mm, " \
-           f"toner side {toner}{' (mirrored)' if info['mirrored'] else ''}"
-    ctx.add("mask_pdf", write_pdf(art, ctx.path(f"{stem}.pdf")),
-            f"{what}; print at 100 % / actual size", **meta)
-    ctx.add("mask_svg", write_svg(art, ctx.path(f"{stem}.svg")),
-            f"{what}; width/height in mm, 1 user unit = 1 mm", **meta)
-    ctx.add("mask_dxf", write_dxf(art, ctx.path(f"{stem}.dxf")),
-            f"{what}; $INSUNITS = 4 (mm)", **meta)
-    if o.get("gds"):
-        ctx.add("mask_gds", write_gds(art, ctx.path(f"{stem}.gds"), cell_name="MASK"),
-                f"{what}; GDSII, 1 user unit = 1 mm, 1 nm grid", **meta)
-    dimples = bool(o.get("csv_dimples"))
-    p = atomic_write_text(ctx.path(f"{ctx.stem}_fiducials.csv"),
-                          fiducials_csv(design, fids, t, dimples=dimples))
-    ctx.add("fiducials_csv", p, "registration features (and dimple centres)" if dimples
-            else "registration features: part and mask coordinates (mm)",
-            columns=list(CSV_COLUMNS), rows=len(fids) + (design.dimple_count if dimples else 0))
-    ctx.extra["fiducials"] = [f.to_dict() for f in fids]
-    ctx.extra["registration"] = {
-        "fiducial_relief": {
-            "master": f"marks and vernier combs standing {design.fiducial_height_mm:g} mm",
-            "substrate": f"marks and vernier combs are recessed {design.fiducial_height_mm:g} mm "
-                         "(moulded from the master)",
-            "replica_of_substrate": "standing again (a copy of the master)",
-            "pins": "through holes in every generation",
-        },
-        "chirality": ("every moulding turns the part over, so the master's files are drawn "
-                      "mirrored (x -> W - x, see manifest 'frames'): the substrate moulded from "
-                      "it, face up, is in part coordinates, which the artwork and the fiducial "
-                      "list use; the substrate STEP/STL are in part coordinates."),
-        **info,
-    }

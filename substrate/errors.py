@@ -1,4 +1,4 @@
-"""Error hierarchy. The CLI turns each of these into one line and exit code 2."""
+"""Error hierarchy. The CLI turns each :class:`SubstrateError` into one line and exit code 2."""
 
 
 class SubstrateError(Exception):
@@ -17,8 +17,24 @@ class ContradictionError(DesignError):
         self.report = report
 
 
-class ScanFormatError(SubstrateError, ValueError):
-    """A scan file cannot be read."""
+class OptionError(SubstrateError, ValueError):
+    """A command or build option breaks a rule (toner side, printer factor, sheet, format)."""
+
+
+class OutputExistsError(SubstrateError, FileExistsError):
+    """The output folder holds files and overwriting was not asked for."""
+
+
+class ScanError(SubstrateError, ValueError):
+    """A scan file cannot be used."""
+
+
+class ScanNotRecognised(ScanError):
+    """No reader knows the file: it is not in any format this tool reads."""
+
+
+class ScanCorrupt(ScanError):
+    """A reader knows the format, but the file is broken, truncated or holds no usable data."""
 
 
 class ExportError(SubstrateError, RuntimeError):

@@ -38,9 +38,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .constants import TOL
-from .design import Design
-from .errors import DesignError
+from .errors import DesignError, OptionError
+from .model.constants import TOL
+from .model.design import Design
 
 log = logging.getLogger(__name__)
 
@@ -71,7 +71,7 @@ def _unit(v) -> np.ndarray:
     v = np.asarray(v, dtype=float)
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     if np.any(n == 0) or not np.all(np.isfinite(v)):
-        raise DesignError(f"view={v.tolist()} must be a finite, non-zero vector")
+        raise OptionError(f"view={v.tolist()} must be a finite, non-zero vector")
     return v / n
 
 
@@ -282,10 +282,10 @@ class Film:
         for k in ("gap_mm", "thickness_mm"):
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise DesignError(f"film {k}={v!r} must be a finite number >= 0")
+                raise OptionError(f"film {k}={v!r} must be a finite number >= 0")
         if not (isinstance(self.index, (int, float)) and math.isfinite(self.index)
                 and self.index >= 1):
-            raise DesignError(f"film index={self.index!r} must be a finite number >= 1")
+            raise OptionError(f"film index={self.index!r} must be a finite number >= 1")
 
     @property
     def ink_height_mm(self) -> float:

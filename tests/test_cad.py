@@ -76,7 +76,7 @@ def read_step(path):
 @pytest.mark.parametrize("polarity", ["master", "substrate"])
 def test_step_reloads_as_one_valid_closed_solid(tmp_path, case, polarity):
     d = design(case)
-    p = write_step(d, tmp_path / "x.step", polarity=polarity)
+    p = write_step(d, tmp_path / "x.step", polarity=polarity)[0]
     info = read_step(p)
     R, h, vcap = analytic_cap(1.0)
     n = d.dimple_count
@@ -102,7 +102,7 @@ def test_step_reloads_as_one_valid_closed_solid(tmp_path, case, polarity):
 
 def test_step_units_and_entities_in_text(tmp_path):
     d = design("land")
-    text = write_step(d, tmp_path / "x.step").read_text()
+    text = write_step(d, tmp_path / "x.step")[0].read_text()
     assert "SI_UNIT(.MILLI.,.METRE.)" in text
     assert text.count("SPHERICAL_SURFACE(") == d.dimple_count
     assert text.count("MANIFOLD_SOLID_BREP(") == 1
@@ -111,8 +111,8 @@ def test_step_units_and_entities_in_text(tmp_path):
 
 def test_step_is_byte_identical_for_the_same_design(tmp_path):
     d = design("touching")
-    a = write_step(d, tmp_path / "a.step").read_bytes()
-    b = write_step(preset("1.0mm").replace(**{**SMALL, **CASES["touching"]}), tmp_path / "b.step").read_bytes()
+    a = write_step(d, tmp_path / "a.step")[0].read_bytes()
+    b = write_step(preset("1.0mm").replace(**{**SMALL, **CASES["touching"]}), tmp_path / "b.step")[0].read_bytes()
     assert a == b
 
 
@@ -301,13 +301,13 @@ def test_spec_json_keys():
 
 
 def test_failed_build_leaves_no_partial_file(tmp_path, monkeypatch):
-    from substrate import build as build_mod
     from substrate.errors import ExportError
+    from substrate.pipeline import builder as build_mod
 
     def boom(ctx):
         raise ExportError("disk full (simulated)")
 
-    monkeypatch.setattr(build_mod, "STAGES", [*build_mod.STAGES[:1], ("boom", boom)])
+    monkeypatch.setattr(build_mod, "STAGES", (*build_mod.STAGES[:1], ("boom", boom)))
     out = tmp_path / "o"
     with pytest.raises(ExportError):
         build_mod.build(design("land"), out)
@@ -342,7 +342,7 @@ def test_features_keep_one_valid_solid_and_watertight_mesh(tmp_path, polarity):
     R, h, vcap = analytic_cap(1.0)
     s = 1 if polarity == "master" else -1
     exact = 20 * 20 * d.base_thickness_mm + s * d.dimple_count * vcap + s * marks - holes
-    info = read_step(write_step(d, tmp_path / "f.step", polarity=polarity, features=feats))
+    info = read_step(write_step(d, tmp_path / "f.step", polarity=polarity, features=feats)[0])
     assert info["solids"] == 1 and info["valid"] and info["edge_face_counts"] == [2]
     assert len(info["spheres"]) == d.dimple_count
     assert info["volume"] == pytest.approx(exact, rel=1e-6)
@@ -375,7 +375,7 @@ def test_preset_step_has_fiducials_and_unchanged_dimples(tmp_path, polarity):
     hole, slot = [f for f in fids if f.kind == "pin_hole"][0], [f for f in fids if f.kind == "pin_slot"][0]
     r_h, r_s = hole.size_mm / 2, slot.size_mm / 2
     area_holes = math.pi * r_h**2 + math.pi * r_s**2 + 2 * r_s * (slot.length_mm - slot.size_mm)
-    info = read_step(write_step(d, tmp_path / "p.step", polarity=polarity))
+    info = read_step(write_step(d, tmp_path / "p.step", polarity=polarity)[0])
     R, h, vcap = analytic_cap(1.0)
     s = 1 if polarity == "master" else -1
     w, hh = d.size_mm

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from substrate import Design, preset
-from substrate.build import BuildContext, _stage_centers, write_manifest
-from substrate.check import check_scan, write_report
 from substrate.cli import main
-from substrate.profiles import stage_profiles
-from substrate.scan import Scan, read_scan
+from substrate.metrology.check import check_scan, write_report
+from substrate.metrology.scan import Scan, read_scan
+from substrate.pipeline import BuildContext, BuildOptions, write_manifest
+from substrate.pipeline.stages import stage_centers, stage_profiles
 
 DATA = Path(__file__).parent / "data" / "scan-samples"
 
@@ -353,10 +353,9 @@ def built(tmp_path, polarity):
     ctx = BuildContext(
         design=d,
         out_dir=tmp_path,
-        polarities=("master", "substrate"),
-        options={"profile_step_um": 1.0},
+        options=BuildOptions(polarities=("master", "substrate")),
     )
-    _stage_centers(ctx)
+    stage_centers(ctx)
     stage_profiles(ctx)
     write_manifest(ctx)
     return d, tmp_path / "manifest.json", ctx
@@ -364,7 +363,7 @@ def built(tmp_path, polarity):
 
 @pytest.mark.parametrize("polarity", ["master", "substrate"])
 def test_scans_of_a_built_design(polarity, tmp_path, capsys):
-    from substrate.surface import surface_height
+    from substrate.model.surface import surface_height
 
     d, manifest, ctx = built(tmp_path, polarity)
     c = d.lattice.centers

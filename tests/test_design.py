@@ -170,7 +170,7 @@ def test_import_is_light():
     import subprocess
     import sys
 
-    code = ("import sys, substrate, substrate.design, substrate.surface; "
+    code = ("import sys, substrate, substrate.model.design, substrate.model.surface; "
             "heavy=[m for m in ('OCP','cadquery','vtk','pyvista','manifold3d','trimesh','matplotlib') if m in sys.modules]; "
             "print(heavy)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
@@ -182,7 +182,7 @@ def test_surface_height_matches_sphere_equation(angle):
     """The analytic surface against a brute-force nearest centre and the sphere equation."""
     from scipy.spatial import cKDTree
 
-    from substrate.surface import surface_height
+    from substrate.model.surface import surface_height
 
     d = preset("1.0mm").replace(lattice_angle_deg=angle)
     rng = np.random.default_rng(3)

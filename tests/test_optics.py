@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from substrate import Design, preset
-from substrate.build import BuildContext
-from substrate.errors import DesignError
-from substrate.mask_template import read_mask_template, stage_mask_template, write_mask_template
+from substrate.errors import DesignError, OptionError
+from substrate.export.mask_template import read_mask_template, write_mask_template
+from substrate.model.surface import surface_height
 from substrate.optics import (
     Film,
     coverage,
@@ -34,7 +34,8 @@ from substrate.optics import (
     tolerance_in_degrees,
     view_warp_deg,
 )
-from substrate.surface import surface_height
+from substrate.pipeline import BuildContext
+from substrate.pipeline.stages import stage_mask_template
 
 PRESETS = ("1.0mm", "2.3mm")
 SEED_ECHO_DEG = 12.9  # seed Fig. 6 / Sec. 8, 70 deg caps, film at the rim
@@ -221,7 +222,7 @@ def test_film_above_rim_widens_echo():
     base = max_echo_deviation(d)["max_echo_deviation_deg"]
     thick = max_echo_deviation(d, Film(thickness_mm=0.1))["max_echo_deviation_deg"]
     assert thick > base + 3
-    with pytest.raises(DesignError, match="gap_mm"):
+    with pytest.raises(OptionError, match="gap_mm"):
         Film(gap_mm=-1e-3)
 
 

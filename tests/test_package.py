@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from substrate import Design, DesignError
-from substrate.build import STAGES, BuildContext, _stage_centers
+from substrate import Design, DesignError, OptionError
+from substrate.pipeline import STAGES, BuildContext, BuildOptions
+from substrate.pipeline.stages import stage_centers, stage_heightmaps, stage_spec_sheet
 
 D_MM, THETA_DEG, PITCH_MM = 1.0, 70.0, 1.05
 R_MM = D_MM / 2 / math.sin(math.radians(THETA_DEG) / 2)  # radius of curvature
@@ -93,7 +94,7 @@ def test_independent_centres_match_the_design():
 def test_heightmap_round_trips_within_one_grey_level(tmp_path, polarity):
     from PIL import Image
 
-    from substrate.heightmap import write_heightmap_png
+    from substrate.export.heightmap import write_heightmap_png
 
     d = small()
     pixel_um = 20.0
@@ -128,7 +129,7 @@ def test_heightmap_round_trips_within_one_grey_level(tmp_path, polarity):
 
 
 def test_heightmap_bytes_are_deterministic(tmp_path):
-    from substrate.heightmap import write_heightmap_png
+    from substrate.export.heightmap import write_heightmap_png
 
     a, _ = write_heightmap_png(small(), tmp_path / "a.png", pixel_um=25)
     b, _ = write_heightmap_png(small(), tmp_path / "b.png", pixel_um=25)
@@ -136,7 +137,7 @@ def test_heightmap_bytes_are_deterministic(tmp_path):
 
 
 def test_zemax_grid_sag_header_order_and_slopes(tmp_path):
-    from substrate.heightmap import write_zemax_grid_sag
+    from substrate.export.heightmap import write_zemax_grid_sag
 
     d = small()
     path, meta = write_zemax_grid_sag(d, tmp_path / "z.dat", pixel_um=10)
@@ -167,7 +168,7 @@ def test_zemax_grid_sag_header_order_and_slopes(tmp_path):
 
 
 def test_sag_xyz_table_in_micrometres(tmp_path):
-    from substrate.heightmap import write_sag_xyz
+    from substrate.export.heightmap import write_sag_xyz
 
     d = small()
     path, meta = write_sag_xyz(d, tmp_path / "s.txt", pixel_um=20)
@@ -186,22 +187,22 @@ def test_sag_xyz_table_in_micrometres(tmp_path):
 
 @pytest.mark.parametrize("bad", [0, -5, float("nan"), "ten"])
 def test_bad_pixel_pitch_is_refused_with_the_value(bad):
-    from substrate.heightmap import check_pixel_um
+    from substrate.export.heightmap import check_pixel_um
 
-    with pytest.raises(DesignError, match="heightmap-pixel-um"):
+    with pytest.raises(OptionError, match="heightmap-pixel-um"):
         check_pixel_um(small(), bad)
 
 
 def test_too_fine_a_pixel_pitch_is_refused_before_writing():
-    from substrate.heightmap import check_pixel_um
+    from substrate.export.heightmap import check_pixel_um
 
     big = small(size_mm=(210.0, 297.0))
-    with pytest.raises(DesignError, match=r"heightmap-pixel-um=1 .*use >= "):
+    with pytest.raises(OptionError, match=r"heightmap-pixel-um=1 .*use >= "):
         check_pixel_um(big, 1)
 
 
 def test_default_pitch_is_coarsened_for_a_large_plate():
-    from substrate.heightmap import MAX_HEIGHTMAP_PIXELS, plate_pixel_um
+    from substrate.export.heightmap import MAX_HEIGHTMAP_PIXELS, plate_pixel_um
 
     um, note = plate_pixel_um(small(size_mm=(210.0, 297.0)), None)
     assert um > 10 and note and "coarsened" in note
@@ -213,7 +214,7 @@ def test_default_pitch_is_coarsened_for_a_large_plate():
 def test_previews_render_off_screen_and_repeat_exactly(tmp_path):
     from PIL import Image
 
-    from substrate.preview import WINDOW_PX, render_closeup, render_sheet
+    from substrate.export.preview import WINDOW_PX, render_closeup, render_sheet
 
     d = small()
     a = render_sheet(d, tmp_path / "a.png")
@@ -232,15 +233,13 @@ def test_previews_render_off_screen_and_repeat_exactly(tmp_path):
 @pytest.fixture(scope="module")
 def package(tmp_path_factory):
     """Centres, height maps and the spec sheet of the small design, as the build runs them."""
-    from substrate import heightmap, spec_sheet
-
     out = tmp_path_factory.mktemp("pkg")
-    ctx = BuildContext(design=small(), out_dir=out, options={"heightmap_pixel_um": 20.0})
+    ctx = BuildContext(design=small(), out_dir=out, options=BuildOptions(heightmap_pixel_um=20.0))
     ctx.extra["fiducials"] = [
         {"id": "F1", "kind": "cross", "x_mm": 0.5, "y_mm": 0.5, "size_mm": 0.4},
         {"id": "F2", "kind": "cross", "x_mm": 7.5, "y_mm": 0.5, "size_mm": 0.4},
     ]
-    for fn in (_stage_centers, heightmap.stage, spec_sheet.stage):
+    for fn in (stage_centers, stage_heightmaps, stage_spec_sheet):
         fn(ctx)
     return ctx
 
@@ -311,7 +310,7 @@ def test_spec_sheet_json_carries_the_same_numbers(package):
 def test_spec_sheet_pdf_renders_and_repeats_exactly(package, tmp_path):
     import pypdfium2 as pdfium
 
-    from substrate.spec_sheet import spec_data, write_spec_pdf
+    from substrate.export.spec_sheet import spec_data, write_spec_pdf
 
     pdf = package.out_dir / package.artifacts["spec_sheet_pdf"]["path"]
     doc = pdfium.PdfDocument(str(pdf))

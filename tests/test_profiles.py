@@ -6,18 +6,18 @@ import math
 import numpy as np
 import pytest
 
-from substrate import Design, DesignError
-from substrate.build import BuildContext
+from substrate import Design, DesignError, OptionError
 from substrate.cli import main
-from substrate.profiles import (
+from substrate.export.profiles import (
     fiducial_line,
     lattice_line,
     point_line,
     reference_profile,
-    stage_profiles,
     tip_dilate,
 )
-from substrate.scan import read_scan
+from substrate.metrology.scan import read_scan
+from substrate.pipeline import BuildContext
+from substrate.pipeline.stages import stage_profiles
 
 
 def small(**kw):
@@ -123,7 +123,7 @@ def test_csv_has_header_lines_and_reads_back_as_a_scan(tmp_path):
     d = small()
     line = lattice_line(d, "row_60")
     prof = reference_profile(d, line, polarity="substrate", step_mm=0.002, tip_radius_um=2.5)
-    from substrate.profiles import write_reference_csv
+    from substrate.export.profiles import write_reference_csv
 
     p = write_reference_csv(tmp_path / "ref.csv", prof)
     text = p.read_text()
@@ -158,18 +158,18 @@ def test_fiducial_and_point_lines(tmp_path):
     mp = tmp_path / "manifest.json"
     mp.write_text(json.dumps(manifest))
     assert fiducial_line(d, mp, "F2", "F1").start_mm == (8.5, 7.5)
-    with pytest.raises(DesignError, match="F9"):
+    with pytest.raises(OptionError, match="F9"):
         fiducial_line(d, manifest, "F1", "F9")
     with pytest.raises(DesignError, match="fiducials"):
         fiducial_line(d, {"design": {}}, "F1", "F2")
-    with pytest.raises(DesignError, match="must lie on the"):
+    with pytest.raises(OptionError, match="must lie on the"):
         point_line(d, (0, 0), (10, 0))
     assert point_line(d, (0, 4), (9, 4)).length_mm == pytest.approx(9)
 
 
 def test_build_stage_registers_references(tmp_path):
     d = small(polarity="substrate")
-    ctx = BuildContext(design=d, out_dir=tmp_path, options={"profile_step_um": 2.0})
+    ctx = BuildContext(design=d, out_dir=tmp_path)
     stage_profiles(ctx)
     roles = set(ctx.artifacts)
     assert {"profile_reference_row_x", "profile_reference_row_60"} <= roles
@@ -178,7 +178,7 @@ def test_build_stage_registers_references(tmp_path):
     assert (
         a["polarity"] == "substrate"
         and a["line"] == "row_x"
-        and a["step_mm"] == pytest.approx(0.002)
+        and a["step_mm"] == pytest.approx(0.001)
     )
     scan = read_scan(tmp_path / a["path"])
     assert scan.points == a["points"] and scan.z_um.min() == pytest.approx(

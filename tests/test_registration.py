@@ -9,8 +9,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from registration.fiducials import (VERNIER_PITCH_MM, VERNIER_STEP_MM, Circle, Fiducial, Stadium,
-                                    circle_polygon, outline, place_fiducials)
+from registration.fiducials import (
+    VERNIER_PITCH_MM,
+    VERNIER_STEP_MM,
+    Circle,
+    Fiducial,
+    Stadium,
+    circle_polygon,
+    outline,
+    place_fiducials,
+)
 from substrate import DesignError, preset
 
 PRESETS = ("1.0mm", "2.3mm")

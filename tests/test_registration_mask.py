@@ -12,9 +12,11 @@ import numpy as np
 import pytest
 
 from registration.fiducials import VERNIER_PITCH_MM
-from registration.mask import stage_mask
+from registration.mask import MaskOptions
 from substrate import DesignError, preset
-from substrate.build import BuildContext, write_manifest
+from substrate.errors import OptionError
+from substrate.pipeline import BuildContext, BuildOptions, write_manifest
+from substrate.pipeline.stages import stage_mask
 
 #: render at 1270 dpi: >= 1200 dpi and exactly 50 px/mm, so a 50 mm page is 2500 px
 DPI = 1270
@@ -67,8 +69,8 @@ def _expected_mask_xy(x, y, W, H, mirror, sx, sy):
     return W / 2 + (x - W / 2) / sx, H / 2 + (y - H / 2) / sy
 
 
-def _build(tmp_path, design, **options):
-    ctx = BuildContext(design=design, out_dir=tmp_path, options=options)
+def _build(tmp_path, design, **mask):
+    ctx = BuildContext(design=design, out_dir=tmp_path, options=BuildOptions(mask=MaskOptions(**mask)))
     stage_mask(ctx)
     write_manifest(ctx)
     man = json.loads((tmp_path / "manifest.json").read_text())
@@ -135,7 +137,7 @@ def test_pdf_vernier_reads_five_micrometres(tmp_path):
 def test_lattice_layer_dots_on_the_dimple_centres(tmp_path):
     d = preset("2.3mm")
     W, H = d.size_mm
-    _, man, rows = _build(tmp_path, d, toner_side="down", scale_x=1.002, mask_lattice="dots",
+    _, man, rows = _build(tmp_path, d, toner_side="down", scale_x=1.002, lattice="dots",
                           csv_dimples=True)
     dimples = [r for r in rows if r["kind"] == "dimple"]
     assert len(dimples) == d.dimple_count
@@ -237,9 +239,10 @@ def test_bad_options_are_refused(tmp_path):
     d = preset("2.3mm")
     for opts, needle in (({"toner_side": "sideways"}, "toner-side='sideways'"),
                          ({"scale_x": 1.2}, "scale-x=1.2"),
-                         ({"mask_lattice": "hexes"}, "mask-lattice='hexes'")):
-        with pytest.raises(DesignError, match=needle):
-            stage_mask(BuildContext(design=d, out_dir=tmp_path, options=opts))
+                         ({"lattice": "hexes"}, "mask-lattice='hexes'")):
+        with pytest.raises(OptionError, match=needle):
+            stage_mask(BuildContext(design=d, out_dir=tmp_path,
+                                    options=BuildOptions(mask=MaskOptions(**opts))))
 
 
 def test_cli_mask_writes_its_own_manifest(tmp_path, capsys):
@@ -337,9 +340,9 @@ def test_mask_files_repeat_across_hash_seeds(tmp_path):
     import sys
 
     code = ("import sys; from pathlib import Path; from substrate import preset; "
-            "from substrate.build import build; from registration.mask import stage_mask; "
-            "import substrate.build as b; b.STAGES[:] = [('mask', stage_mask)]; "
-            "build(preset('1.0mm').replace(size_mm=(14.0, 14.0), margin_mm=3.0, fiducial_kind='none'), "
+            "import substrate.pipeline.builder as b; from substrate.pipeline.stages import stage_mask; "
+            "b.STAGES = (('mask', stage_mask),); "
+            "b.build(preset('1.0mm').replace(size_mm=(14.0, 14.0), margin_mm=3.0, fiducial_kind='none'), "
             "Path(sys.argv[1]))")
     digests = []
     for seed in ("1", "2", "3", "4"):

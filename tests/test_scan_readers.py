@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from substrate.cli import main
-from substrate.errors import ScanFormatError
-from substrate.scan import read_scan
+from substrate.errors import ScanError
+from substrate.metrology.scan import read_scan
 
 DATA = Path(__file__).parent / "data" / "scan-samples"
 
@@ -68,7 +68,7 @@ def test_x3p_areal_scan_rows_match_the_binary_data():
 
 
 def test_headerless_nonuniform_text_needs_units():
-    with pytest.raises(ScanFormatError, match="pass --x-unit and --z-unit"):
+    with pytest.raises(ScanError, match="pass --x-unit and --z-unit"):
         read_scan(DATA / "nonuniform.asc")
     s = read_scan(DATA / "nonuniform.asc", x_unit="um", z_unit="um")
     assert s.points == 134 and not s.is_uniform
@@ -134,14 +134,14 @@ def test_units_unknown_or_conflicting_are_errors(tmp_path):
         "a.csv",
         "Position,Height\n" + "".join(f"{x},{z}\n" for x, z in zip(X, Z, strict=True)),
     )
-    with pytest.raises(ScanFormatError, match="units"):
+    with pytest.raises(ScanError, match="units"):
         read_scan(p)
     s = read_scan(p, x_unit="mm", z_unit="nm")
     assert s.z_um == pytest.approx(Z * 1e-3)
     q = _write(
         tmp_path, "b.csv", "x_mm,z_um\n" + "".join(f"{x},{z}\n" for x, z in zip(X, Z, strict=True))
     )
-    with pytest.raises(ScanFormatError, match="header gives z in um"):
+    with pytest.raises(ScanError, match="header gives z in um"):
         read_scan(q, z_unit="nm")
 
 
@@ -171,7 +171,7 @@ def _truncations(tmp_path):
 
 def test_truncated_files_raise_a_clear_error(tmp_path):
     for what, p in _truncations(tmp_path).items():
-        with pytest.raises(ScanFormatError, match="truncated") as e:
+        with pytest.raises(ScanError, match="truncated") as e:
             read_scan(
                 p,
                 x_unit="um" if p.suffix == ".asc" else None,

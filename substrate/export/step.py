@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
-from ..design import Design
-from ..errors import DesignError
 from ..io import atomic_open
+from ..model.design import Design
+from ..model.polarity import Polarity
+from ..version import __version__
 from .features import features_for, mirrored
 from .topology import Topology, topology
 
@@ -155,8 +155,7 @@ def _feature_entities(W: _Writer, f, t: float, polarity: str, dirs: dict) -> tup
 def step_text_blocks(design: Design, polarity: str, topo: Topology | None = None,
                      features: list | None = None):
     """Yield the text of the STEP file in pieces (header, data blocks, trailer)."""
-    if polarity not in ("master", "substrate"):
-        raise DesignError(f"polarity={polarity!r} must be master or substrate")
+    polarity = Polarity.parse(polarity).value
     mirror = polarity == "master"  # a cast mirrors: see substrate.surface.to_part_frame
     topo = topo or topology(design, mirror=mirror)
     cap = design.cap
@@ -336,17 +335,18 @@ def step_text_blocks(design: Design, polarity: str, topo: Topology | None = None
 
 
 def write_step(design: Design, path: str | Path, *, polarity: str | None = None,
-               features: list | None = None) -> Path:
-    """Write the STEP of ``design`` (one closed solid, mm) atomically; returns the path.
+               features: list | None = None) -> tuple[Path, dict]:
+    """Write the STEP of ``design`` (one closed solid, mm) atomically; returns the path and
+    facts for the manifest.
 
     ``features`` (fiducial marks, pin holes, in part coordinates) default to the design's
     own. The master is written in its own frame, mirrored (x -> W - x): a cast mirrors, so
     the substrate cast from it, turned face up, is in part coordinates.
     """
-    pol = polarity or design.polarity
+    pol = Polarity.parse(polarity or design.polarity).value
     path = Path(path)
     with atomic_open(path) as fh:
         for chunk in step_text_blocks(design, pol, features=features):
             fh.write(chunk.encode("ascii"))
     log.info("wrote %s", path)
-    return path
+    return path, {}

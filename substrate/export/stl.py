@@ -25,9 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..design import Design
 from ..errors import DesignError
 from ..io import atomic_open
+from ..model.design import Design
+from ..model.polarity import Polarity
 from .features import features_for, mirrored
 from .topology import Topology, topology
 
@@ -455,9 +456,7 @@ def write_stl(design: Design, path: str | Path, *, polarity: str | None = None,
     ``features`` (fiducial marks, pin holes, in part coordinates) default to the design's
     own. The master is written mirrored (x -> W - x), like the STEP.
     """
-    pol = polarity or design.polarity
-    if pol not in ("master", "substrate"):
-        raise DesignError(f"polarity={pol!r} must be master or substrate")
+    pol = Polarity.parse(polarity or design.polarity).value
     mesh = _Mesh(design, pol, tolerance_mm, features=features)
     total = mesh.count()
     path = Path(path)

@@ -31,7 +31,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ..design import Design
+from ..model.design import Design
 
 __all__ = ["Topology", "topology"]
 

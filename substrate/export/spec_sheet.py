@@ -25,21 +25,18 @@ import logging
 import math
 import textwrap
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from . import __version__
-from .design import Design
-from .io import atomic_write_bytes, atomic_write_text
-from .surface import surface_height
-
-if TYPE_CHECKING:
-    from .build import BuildContext
+from ..io import atomic_write_bytes, atomic_write_text
+from ..model.design import Design
+from ..model.surface import surface_height
+from ..version import __version__
 
 log = logging.getLogger(__name__)
 
-__all__ = ["spec_data", "write_spec_json", "write_spec_pdf", "stage", "REPLICATION"]
+__all__ = ["spec_data", "write_spec_json", "write_spec_pdf", "REPLICATION"]
 
 #: A4 portrait (inch)
 PAGE_IN = (8.27, 11.69)
@@ -72,7 +69,7 @@ def _rows(design: Design) -> tuple[int, list[int]]:
 
 def _optics(design: Design) -> dict[str, float] | None:
     try:
-        from .optics import tolerance_in_degrees
+        from ..optics import tolerance_in_degrees
     except ImportError:  # the optics module is optional for the spec sheet
         return None
     try:
@@ -563,7 +560,6 @@ def _flow(fig_factory, title: str, lines: list[_Line]) -> int:
 def write_spec_pdf(design: Design, data: dict[str, Any], path: str | Path) -> Path:
     """The two-page A4 spec sheet as PDF (deterministic bytes: no dates, embedded TrueType)."""
     import matplotlib
-
     from matplotlib.backends.backend_pdf import PdfPages
     from matplotlib.figure import Figure
 
@@ -582,17 +578,3 @@ def write_spec_pdf(design: Design, data: dict[str, Any], path: str | Path) -> Pa
                               f"{data['title']}: files and encodings", _files_lines(data))
     log.info("spec sheet %s: %d pages", Path(path).name, pages)
     return atomic_write_bytes(path, buf.getvalue())
-
-
-def stage(ctx: BuildContext) -> None:
-    """Build stage (keep it last): spec sheet JSON and PDF over every file written so far."""
-    d = ctx.design
-    data = spec_data(d, ctx.artifacts, fiducials=ctx.extra.get("fiducials"),
-                     polarities=ctx.polarities)
-    ctx.progress(f"spec sheet: {len(data['files'])} files listed with sha256, JSON and A4 PDF")
-    pj = write_spec_json(data, ctx.path(f"{d.name}_spec_sheet.json"))
-    pp = write_spec_pdf(d, data, ctx.path(f"{d.name}_spec_sheet.pdf"))
-    ctx.add("spec_sheet_json", pj, "spec sheet numbers, JSON (same as the PDF)",
-            files_listed=len(data["files"]))
-    ctx.add("spec_sheet_pdf", pp, "spec sheet, A4: plan, section, numbers, tolerances, files",
-            files_listed=len(data["files"]))

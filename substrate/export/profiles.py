@@ -25,10 +25,11 @@ from typing import Any
 
 import numpy as np
 
-from .constants import TOL
-from .design import POLARITIES, Design
-from .errors import DesignError
-from .io import atomic_write_text
+from ..errors import DesignError, OptionError
+from ..io import atomic_write_text
+from ..model.constants import TOL
+from ..model.design import Design
+from ..model.polarity import Polarity
 
 __all__ = [
     "DEFAULT_STEP_MM",
@@ -40,7 +41,6 @@ __all__ = [
     "load_fiducials",
     "point_line",
     "reference_profile",
-    "stage_profiles",
     "tip_dilate",
     "write_reference_csv",
 ]
@@ -127,13 +127,13 @@ def lattice_line(design: Design, name: str = "row_x", *, through: int | None = N
     (0.0, 50.0, 50.0)
     """
     if name not in LATTICE_LINES:
-        raise DesignError(f"line={name!r} must be one of {', '.join(LATTICE_LINES)}")
+        raise OptionError(f"line={name!r} must be one of {', '.join(LATTICE_LINES)}")
     n = len(design.lattice)
     if n == 0:
         raise DesignError(f"design {design.name!r} has no dimples to draw a line through")
     i = _central_dimple(design) if through is None else int(through)
     if not 0 <= i < n:
-        raise DesignError(f"through={through!r} must be a dimple index in 0..{n - 1}")
+        raise OptionError(f"through={through!r} must be a dimple index in 0..{n - 1}")
     k = LATTICE_LINES[name]
     ang = design.lattice_angle_deg + 60.0 * k
     u = np.array([math.cos(math.radians(ang)), math.sin(math.radians(ang))])
@@ -166,11 +166,11 @@ def point_line(
     for label, p in (("start", start), ("end", end)):
         if not _inside_plate(design, p):
             w, h = design.size_mm  # type: ignore[misc]
-            raise DesignError(
+            raise OptionError(
                 f"line {label}=({p[0]:g}, {p[1]:g}) mm must lie on the {w:g} x {h:g} mm plate"
             )
     if math.dist(start, end) <= TOL.length_mm:
-        raise DesignError(f"line from {start} to {end} has zero length")
+        raise OptionError(f"line from {start} to {end} has zero length")
     return ProfileLine(
         name, start, end, f"from ({start[0]:g}, {start[1]:g}) to ({end[0]:g}, {end[1]:g}) mm"
     )
@@ -217,7 +217,7 @@ def fiducial_line(
     pos = load_fiducials(fiducials)
     for i in (id_a, id_b):
         if i not in pos:
-            raise DesignError(f"fiducial id={i!r} must be one of {', '.join(sorted(pos))}")
+            raise OptionError(f"fiducial id={i!r} must be one of {', '.join(sorted(pos))}")
     line = point_line(design, pos[id_a], pos[id_b], name=f"fiducials_{id_a}_{id_b}")
     return ProfileLine(
         line.name, line.start_mm, line.end_mm, f"from fiducial {id_a} to fiducial {id_b}"
@@ -243,13 +243,13 @@ def tip_dilate(x_mm: np.ndarray, z_um: np.ndarray, tip_radius_um: float) -> np.n
     z = np.asarray(z_um, float)
     r_mm = float(tip_radius_um) * 1e-3
     if not (math.isfinite(r_mm) and r_mm >= 0):
-        raise DesignError(f"tip_radius_um={tip_radius_um!r} must be a finite number >= 0")
+        raise OptionError(f"tip_radius_um={tip_radius_um!r} must be a finite number >= 0")
     if r_mm == 0 or len(x) < 2:
         return z.copy()
     dx = np.diff(x)
     step = float(np.median(dx))
     if step <= 0 or np.max(np.abs(dx - step)) > 1e-3 * step:
-        raise DesignError("tip dilation needs a uniformly sampled, increasing profile")
+        raise OptionError("tip dilation needs a uniformly sampled, increasing profile")
     k_max = int(math.floor(r_mm / step))
     out = z.copy()
     n = len(z)
@@ -337,13 +337,11 @@ def reference_profile(
     tip_radius_um: float | None = None,
 ) -> ReferenceProfile:
     """Sample the design's surface along ``line`` every ``step_mm`` (heights in um, land = 0)."""
-    from .surface import surface_height
+    from ..model.surface import surface_height
 
-    pol = polarity or design.polarity
-    if pol not in POLARITIES:
-        raise DesignError(f"polarity={pol!r} must be one of {', '.join(POLARITIES)}")
+    pol = Polarity.parse(polarity or design.polarity).value
     if not (math.isfinite(step_mm) and step_mm >= MIN_STEP_MM):
-        raise DesignError(f"step={step_mm * 1e3:g} um must be >= {MIN_STEP_MM * 1e3:g} um")
+        raise OptionError(f"step={step_mm * 1e3:g} um must be >= {MIN_STEP_MM * 1e3:g} um")
     n = int(math.floor(line.length_mm / step_mm + 1e-9)) + 1
     s = np.arange(n) * step_mm
     p = line.points(s)
@@ -365,42 +363,3 @@ def reference_profile(
 def write_reference_csv(path: str | Path, profile: ReferenceProfile) -> Path:
     """Write the reference as CSV (``x_mm,z_um[,z_tip_um]`` under ``#`` header lines)."""
     return atomic_write_text(path, profile.to_csv_text())
-
-
-def stage_profiles(ctx) -> None:
-    """Build stage: reference cross-sections along the rows and the 60 deg direction.
-
-    For each built polarity, registers ``profile_reference_row_x`` and
-    ``profile_reference_row_60`` (the design's own polarity, or the first built one) and
-    ``profile_reference_<line>_<polarity>`` for the other. ``ctx.options`` may give
-    ``profile_step_um`` and ``tip_radius_um``.
-    """
-    design = ctx.design
-    if len(design.lattice) == 0:
-        return
-    opts = ctx.options or {}
-    step_mm = float(opts.get("profile_step_um") or DEFAULT_STEP_MM * 1e3) * 1e-3
-    tip = opts.get("tip_radius_um")
-    primary = design.polarity if design.polarity in ctx.polarities else ctx.polarities[0]
-    for name in BUILD_LINES:
-        line = lattice_line(design, name)
-        for pol in ctx.polarities:
-            ctx.progress(f"reference profile {name} ({pol})")
-            prof = reference_profile(design, line, polarity=pol, step_mm=step_mm, tip_radius_um=tip)
-            p = write_reference_csv(ctx.path(f"{ctx.stem}_profile_{name}_{pol}.csv"), prof)
-            role = (
-                f"profile_reference_{name}" if pol == primary else f"profile_reference_{name}_{pol}"
-            )
-            ctx.add(
-                role,
-                p,
-                f"{pol}: reference cross-section along {line.description} (x_mm, z_um)",
-                polarity=pol,
-                line=name,
-                step_mm=step_mm,
-                points=len(prof.x_mm),
-                start_mm=list(line.start_mm),
-                end_mm=list(line.end_mm),
-                dimples_crossed=len(prof.crossings),
-                tip_radius_um=prof.tip_radius_um,
-            )

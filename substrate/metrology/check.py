@@ -27,10 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from .design import Design, Tolerances
-from .errors import DesignError
+from ..errors import OptionError
+from ..model.design import Design, Tolerances
+from ..model.polarity import Polarity
 from .scan import Scan
-from .surface import POLARITY_SIGN
 
 log = logging.getLogger(__name__)
 
@@ -413,17 +413,17 @@ def _plausible_count(x: np.ndarray, zd: np.ndarray, design: Design) -> int:
 
 
 def _choose_polarity(x, z_mm, design: Design, polarity: str) -> tuple[str, str, list[str]]:
-    counts = {p: _plausible_count(x, POLARITY_SIGN[p] * -1 * z_mm, design) for p in POLARITY_SIGN}
+    counts = {p.value: _plausible_count(x, -p.sign * z_mm, design) for p in Polarity}
     reasons = []
-    if polarity in POLARITY_SIGN:
-        other = next(p for p in POLARITY_SIGN if p != polarity)
+    if polarity in counts:
+        other = Polarity(polarity).other.value
         if counts[other] > counts[polarity]:
             reasons.append(
                 f"the profile shows {_LOOKS[other]}, not the {polarity} asked for: check --polarity"
             )
         return polarity, "option", reasons
     if polarity != "auto":
-        raise DesignError(f"polarity={polarity!r} must be master, substrate or auto")
+        raise OptionError(f"polarity={polarity!r} must be master, substrate or auto")
     if counts["master"] == counts["substrate"]:
         return design.polarity, "design", reasons
     return max(counts, key=counts.get), "detected", reasons  # type: ignore[arg-type]
@@ -455,10 +455,10 @@ def check_scan(
     tip_src = "option" if tip_radius_um is not None else ("file" if scan.tip_radius_um else "none")
     tip_um = tip_radius_um if tip_radius_um is not None else scan.tip_radius_um
     if tip_um is not None and not (math.isfinite(tip_um) and 0 <= tip_um * 1e-3 < R0):
-        raise DesignError(f"tip-radius-um={tip_um:g} must be >= 0 and below the sphere radius")
+        raise OptionError(f"tip-radius-um={tip_um:g} must be >= 0 and below the sphere radius")
     r_tip = (tip_um or 0.0) * 1e-3
     pol, pol_src, reasons = _choose_polarity(x, z_mm, design, polarity)
-    sign = POLARITY_SIGN[pol]
+    sign = Polarity(pol).sign
     zd = -sign * z_mm  # features point down, land on top
     step = float(np.median(np.diff(x)))
     notes: list[str] = []
@@ -821,7 +821,7 @@ def _lighting(
     dimples: list[DimpleResult], design: Design, tol: Tolerances, notes: list[str]
 ) -> None:
     try:
-        from .optics import sensitivity  # type: ignore[attr-defined]
+        from ..optics import sensitivity  # type: ignore[attr-defined]
     except ImportError:
         notes.append("substrate.optics is not available: lighting-direction error not checked")
         return
@@ -842,7 +842,7 @@ def _template(
     design: Design, pol: str, e_mm: float, half_mm: float, step_mm: float, tip_um: float | None
 ):
     """Design section at offset e from a centre: (dx_mm, z_um), tip-dilated if a tip is given."""
-    from .profiles import ProfileLine, reference_profile
+    from ..export.profiles import ProfileLine, reference_profile
 
     c = design.lattice.centers[0]
     u = np.array(
@@ -869,7 +869,7 @@ def write_report(result: CheckResult, path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .io import atomic_open
+    from ..io import atomic_open
 
     arr = result._arrays
     x, z = arr["x"], arr["z_level_um"]

@@ -27,8 +27,8 @@ import math
 from dataclasses import dataclass
 from itertools import combinations
 
+from ..errors import ContradictionError, DesignError
 from .constants import TOL
-from .errors import ContradictionError, DesignError
 
 __all__ = ["Cap", "solve_cap", "QUANTITIES"]
 

@@ -46,25 +46,23 @@ import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from . import __version__
-from .design import Design
-from .errors import DesignError
-from .io import atomic_open
-from .surface import POLARITY_SIGN, file_height, to_part_frame
-
-if TYPE_CHECKING:
-    from .build import BuildContext
+from ..errors import OptionError
+from ..io import atomic_open
+from ..model.design import Design
+from ..model.polarity import Polarity
+from ..model.surface import file_height, to_part_frame
+from ..version import __version__
 
 log = logging.getLogger(__name__)
 
 __all__ = [
     "DEFAULT_PIXEL_UM", "LEVELS", "PixelGrid", "plate_grid", "region_grid",
     "write_heightmap_png", "read_heightmap_png", "write_zemax_grid_sag", "write_sag_xyz",
-    "check_pixel_um", "stage",
+    "check_pixel_um",
 ]
 
 #: default pixel pitch of the plate height map and the sag tables (um): 100 px across a
@@ -115,9 +113,9 @@ def _pixel_mm(pixel_um: float) -> float:
     try:
         p = float(pixel_um)
     except (TypeError, ValueError):
-        raise DesignError(f"heightmap-pixel-um={pixel_um!r} must be a number") from None
+        raise OptionError(f"heightmap-pixel-um={pixel_um!r} must be a number") from None
     if not (math.isfinite(p) and p > 0):
-        raise DesignError(f"heightmap-pixel-um={pixel_um!r} must be a finite number > 0")
+        raise OptionError(f"heightmap-pixel-um={pixel_um!r} must be a finite number > 0")
     return p * 1e-3
 
 
@@ -155,7 +153,7 @@ def region_grid(design: Design, pixel_mm: float, side_mm: float | None = None,
     half = max(ZEMAX_MIN_POINTS // 2, int(math.floor(side / 2 / pixel_mm + 1e-9)))
     n = 2 * half + 1
     if n * n > MAX_TABLE_POINTS:
-        raise DesignError(
+        raise OptionError(
             f"heightmap-pixel-um={pixel_mm * 1e3:g} gives {n} x {n} points over the "
             f"{side:g} mm sag-table region; must give at most {MAX_TABLE_POINTS} points: "
             "use a coarser pitch"
@@ -177,7 +175,7 @@ def height_scale(design: Design, polarity: str) -> tuple[float, float]:
     """(z at level 0, mm per level): level 0 is the lowest height, 65535 the highest."""
     sag = design.cap.sag_mm
     top = design.base_thickness_mm
-    z0 = top if POLARITY_SIGN[polarity] > 0 else top - sag
+    z0 = top if Polarity.parse(polarity).sign > 0 else top - sag
     return z0, sag / LEVELS
 
 
@@ -381,12 +379,6 @@ def write_sag_xyz(
     return Path(path), meta
 
 
-# -- build stage --------------------------------------------------------------------------
-def heightmap_polarity(ctx: BuildContext) -> str:
-    """The polarity the height maps show: the master when it is built, else the first."""
-    return "master" if "master" in ctx.polarities else ctx.polarities[0]
-
-
 def plate_pixel_um(design: Design, requested_um: float | None) -> tuple[float, str | None]:
     """The plate map's pixel pitch: the requested one (refused if too many pixels) or the
     default, coarsened in whole micrometres until the plate fits :data:`MAX_HEIGHTMAP_PIXELS`."""
@@ -395,7 +387,7 @@ def plate_pixel_um(design: Design, requested_um: float | None) -> tuple[float, s
     if requested_um is not None:
         _pixel_mm(requested_um)
         if px(requested_um) > MAX_HEIGHTMAP_PIXELS:
-            raise DesignError(
+            raise OptionError(
                 f"heightmap-pixel-um={requested_um:g} gives {px(requested_um):,} px for a "
                 f"{w:g} x {h:g} mm plate; must give at most {MAX_HEIGHTMAP_PIXELS:,}: use "
                 f">= {math.sqrt(w * h / MAX_HEIGHTMAP_PIXELS) * 1e3:.3g} um"
@@ -415,33 +407,3 @@ def check_pixel_um(design: Design, requested_um: float | None) -> None:
     """Refuse a pixel pitch the build could not honour, before anything is written."""
     plate_pixel_um(design, requested_um)
     region_grid(design, (DEFAULT_PIXEL_UM if requested_um is None else requested_um) * 1e-3)
-
-
-def stage(ctx: BuildContext) -> None:
-    """Build stage: the plate height map PNG, the Zemax grid sag and the x-y-z sag table."""
-    d = ctx.design
-    pol = heightmap_polarity(ctx)
-    requested = ctx.options.get("heightmap_pixel_um")
-    um, note = plate_pixel_um(d, requested)
-    if note:
-        ctx.progress(note)
-    grid = plate_grid(d, um * 1e-3)
-    ctx.progress(f"height map {pol}: {grid.nx} x {grid.ny} px at {um:g} um, 16-bit PNG")
-    p, meta = write_heightmap_png(d, ctx.path(f"{d.name}_heightmap.png"), pixel_um=um, polarity=pol)
-    if note:
-        meta["note"] = note
-    ctx.add("heightmap_png", p,
-            f"{pol} height map, 16-bit grey, {um:g} um pixels, "
-            f"{meta['height_um_per_level']:.4g} um per level (grayscale lithography)", **meta)
-    table_um = float(requested) if requested is not None else DEFAULT_PIXEL_UM
-    ctx.progress(f"Zemax grid sag and x-y-z table {pol}: {SAG_REGION_PITCHES:g}-pitch region "
-                 f"at {table_um:g} um")
-    p, meta = write_zemax_grid_sag(d, ctx.path(f"{d.name}_zemax_grid_sag.dat"),
-                                   pixel_um=table_um, polarity=pol)
-    ctx.add("zemax_grid_sag", p,
-            f"{pol} OpticStudio grid sag (mm), {meta['points_x']} x {meta['points_y']} points "
-            f"over a {meta['region_mm'][0]:.3g} mm region", **meta)
-    p, meta = write_sag_xyz(d, ctx.path(f"{d.name}_sag_xyz.txt"), pixel_um=table_um, polarity=pol)
-    ctx.add("sag_xyz", p,
-            f"{pol} x-y-z sag table (um), {meta['points_x']} x {meta['points_y']} points "
-            f"over a {meta['region_mm'][0]:.3g} mm region", **meta)

@@ -16,14 +16,15 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
+from ..errors import DesignError
 from .constants import TOL
-from .errors import DesignError
 from .geometry import Cap
 from .lattice import Lattice, hex_lattice
+from .polarity import Polarity
 
-__all__ = ["Design", "Tolerances", "PRESETS", "DEFAULT_PRESET", "preset", "load_design"]
+__all__ = ["Design", "Tolerances", "PRESETS", "DEFAULT_PRESET", "preset", "load_design",
+           "parse_wxh"]
 
-POLARITIES = ("master", "substrate")
 FIDUCIAL_KINDS = ("cross", "dot", "none")
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,79}$")
 
@@ -132,8 +133,7 @@ class Design:
             p = d  # touching rims: snap, so tangent points coincide exactly
         s("pitch_mm", p)
         s("land_mm", p - d)
-        if self.polarity not in POLARITIES:
-            raise DesignError(f"polarity={self.polarity!r} must be one of {', '.join(POLARITIES)}")
+        s("polarity", Polarity.parse(self.polarity).value)
         s("margin_mm", _positive("margin_mm", self.margin_mm, allow_zero=True))
         t = _positive("base_thickness_mm", self.base_thickness_mm)
         s("base_thickness_mm", t)
@@ -321,7 +321,7 @@ class Design:
 
     def save(self, path: str | Path) -> Path:
         """Write the design file; ``.json`` for JSON, anything else TOML."""
-        from .io import atomic_write_text
+        from ..io import atomic_write_text
 
         path = Path(path)
         if path.suffix.lower() == ".json":
@@ -419,3 +419,13 @@ def preset(name: str) -> Design:
     if name not in PRESETS:
         raise DesignError(f"preset={name!r} must be one of {', '.join(PRESETS)}")
     return Design(**PRESETS[name])
+
+
+def parse_wxh(text: str) -> tuple[float, float]:
+    """``"210x297"`` (or ``210×297``) -> ``(210.0, 297.0)``; :class:`ValueError` otherwise.
+
+    >>> parse_wxh("50 x 40")
+    (50.0, 40.0)
+    """
+    w, h = (float(v) for v in text.strip().lower().replace("×", "x").split("x"))
+    return (w, h)

@@ -1,7 +1,7 @@
-"""``substrate check`` (a measured scan against its design) and ``substrate profile``.
+"""``substrate check``: a measured scan against its design, dimple by dimple.
 
-Exit codes of ``check``: 0 every dimple passes, 1 any fails (or none could be checked),
-2 the scan or design cannot be read.
+Exit codes: 0 every dimple checked passes, 1 any fails, 2 the scan or design cannot be read
+or the scan crosses no whole dimple (nothing to check).
 """
 
 from __future__ import annotations
@@ -13,8 +13,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .design import Design, load_design
-from .errors import DesignError
+from ..metrology.check import check_scan, write_report
+from ..metrology.scan import read_scan
+from ..model.design import Design, load_design
+from .common import manifest_path
 
 #: command-line tolerance overrides -> Tolerances fields
 TOL_OPTIONS = {
@@ -26,18 +28,7 @@ TOL_OPTIONS = {
 }
 
 
-def add_parser(sub) -> None:
-    """Register ``check`` and ``profile``."""
-    _check_parser(sub)
-    _profile_parser(sub)
-
-
-def _design_path(p: Path) -> Path:
-    return p / "manifest.json" if p.is_dir() else p
-
-
-# -- check ----------------------------------------------------------------------------------
-def _check_parser(sub) -> None:
+def register(sub: Any) -> None:
     p = sub.add_parser(
         "check", help="check a profilometer scan against the design, dimple by dimple"
     )
@@ -85,7 +76,7 @@ def _check_parser(sub) -> None:
             metavar=meta,
             help=f"tolerance: {text} (default: the design's)",
         )
-    p.set_defaults(func=_cmd_check)
+    p.set_defaults(func=run)
 
 
 def _tolerances(design: Design, args: argparse.Namespace):
@@ -97,11 +88,8 @@ def _tolerances(design: Design, args: argparse.Namespace):
     return dataclasses.replace(design.tolerances, **changes) if changes else design.tolerances
 
 
-def _cmd_check(args: argparse.Namespace) -> int:
-    from .check import check_scan, write_report
-    from .scan import read_scan
-
-    design = load_design(_design_path(args.design))
+def run(args: argparse.Namespace) -> int:
+    design = load_design(manifest_path(args.design))
     tol = _tolerances(design, args)
     scan = read_scan(
         args.scan, x_unit=args.x_unit, z_unit=args.z_unit, row=args.row, z_column=args.z_column
@@ -172,80 +160,3 @@ def _print_table(result) -> None:
     for r in result.reasons:
         print(f"reason  {r}")
     print(f"verdict {result.verdict.upper()}")
-
-
-# -- profile --------------------------------------------------------------------------------
-def _profile_parser(sub) -> None:
-    from .cli import add_design_args
-
-    p = sub.add_parser("profile", help="a reference cross-section of the design (CSV: x_mm, z_um)")
-    add_design_args(p)
-    g = p.add_mutually_exclusive_group()
-    g.add_argument(
-        "--line",
-        choices=("row_x", "row_60", "row_120"),
-        default=None,
-        help="a lattice row through dimple centres (default row_x)",
-    )
-    g.add_argument(
-        "--fiducials",
-        nargs=2,
-        metavar=("ID_A", "ID_B"),
-        help="from one fiducial to another (DESIGN_FILE must be a build manifest)",
-    )
-    g.add_argument(
-        "--points",
-        nargs=4,
-        type=float,
-        metavar=("X0", "Y0", "X1", "Y1"),
-        help="between two plan points (mm)",
-    )
-    p.add_argument("--through", type=int, metavar="INDEX", help="dimple the row passes through")
-    p.add_argument(
-        "--step-um", type=float, default=1.0, metavar="UM", help="sampling step (default 1)"
-    )
-    p.add_argument("--polarity", choices=("master", "substrate"), help="default: the design's")
-    p.add_argument("--tip-radius-um", type=float, metavar="UM", help="add the trace of this stylus")
-    p.add_argument("--out", type=Path, metavar="FILE.csv", help="output file (default: stdout)")
-    p.set_defaults(func=_cmd_profile)
-
-
-def _cmd_profile(args: argparse.Namespace) -> int:
-    from .cli import design_from_args
-    from .profiles import (
-        fiducial_line,
-        lattice_line,
-        point_line,
-        reference_profile,
-        write_reference_csv,
-    )
-
-    if getattr(args, "design_file", None):
-        args.design_file = str(_design_path(Path(args.design_file)))
-    design = design_from_args(args)
-    if args.fiducials:
-        if not args.design_file:
-            raise DesignError("--fiducials needs DESIGN_FILE to be a build's manifest.json")
-        line = fiducial_line(design, args.design_file, *args.fiducials)
-    elif args.points:
-        x0, y0, x1, y1 = args.points
-        line = point_line(design, (x0, y0), (x1, y1))
-    else:
-        line = lattice_line(design, args.line or "row_x", through=args.through)
-    prof = reference_profile(
-        design,
-        line,
-        polarity=args.polarity,
-        step_mm=args.step_um * 1e-3,
-        tip_radius_um=args.tip_radius_um,
-    )
-    if args.out:
-        write_reference_csv(args.out, prof)
-        print(
-            f"{args.out}: {len(prof.x_mm)} points along {line.name} ({line.length_mm:.3f} mm), "
-            f"{prof.polarity}, {len(prof.crossings)} dimples crossed",
-            file=sys.stderr,
-        )
-    else:
-        sys.stdout.write(prof.to_csv_text())
-    return 0

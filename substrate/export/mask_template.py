@@ -24,20 +24,17 @@ import json
 import math
 import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from .design import Design
-from .errors import DesignError
-from .io import atomic_write_bytes, atomic_write_text
-from .optics import Film, echo_map, lighting_coverage_deg, max_echo_deviation
-
-if TYPE_CHECKING:
-    from .build import BuildContext
+from ..errors import OptionError
+from ..io import atomic_write_bytes, atomic_write_text
+from ..model.design import Design
+from ..optics import Film, echo_map, lighting_coverage_deg, max_echo_deviation
 
 __all__ = ["DEFAULT_SAMPLES", "FORMAT_VERSION", "mask_template", "write_mask_template",
-           "read_mask_template", "stage_mask_template"]
+           "read_mask_template"]
 
 #: the seed's mask: 32 x 32 samples per dimple (Sec. 11)
 DEFAULT_SAMPLES = 32
@@ -92,7 +89,7 @@ def mask_template(design: Design, samples: int = DEFAULT_SAMPLES, film: Film | N
     """
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or not (
             2 <= samples <= _MAX_SAMPLES):
-        raise DesignError(f"mask samples={samples!r} must be a whole number in 2..{_MAX_SAMPLES}")
+        raise OptionError(f"mask samples={samples!r} must be a whole number in 2..{_MAX_SAMPLES}")
     film = film or Film()
     d = design.dimple_diameter_mm
     pixel = d / samples
@@ -199,24 +196,3 @@ def read_mask_template(path: str | Path) -> dict[str, np.ndarray]:
     """Load a template ``.npz`` into a dict of arrays."""
     with np.load(path, allow_pickle=False) as z:
         return {k: z[k] for k in z.files}
-
-
-def stage_mask_template(ctx: BuildContext) -> None:
-    """Build stage: the mask sampling template (roles ``mask_sampling_template`` and
-    ``mask_sampling_template_doc``). Options ``mask_samples``, ``film_gap_mm``,
-    ``film_thickness_mm``, ``film_index`` in ``ctx.options`` override the defaults."""
-    o = ctx.options
-    film = Film(gap_mm=float(o.get("film_gap_mm") or 0.0),
-                thickness_mm=float(o.get("film_thickness_mm") or 0.0),
-                index=float(o.get("film_index") or Film().index))
-    n = int(o.get("mask_samples") or DEFAULT_SAMPLES)
-    ctx.progress(f"mask template: {n} x {n} samples per dimple, {ctx.design.dimple_count} dimples")
-    npz, js, desc = write_mask_template(ctx.design, ctx.out_dir, samples=n, film=film,
-                                        stem=ctx.stem)
-    s = desc["summary"]
-    ctx.add("mask_sampling_template", npz,
-            f"mask sampling template: {n} x {n} film samples per dimple with primary and echo "
-            f"lighting directions (max echo {s['max_echo_deviation_deg'] or float('nan'):.1f} "
-            f"deg); see {js.name}", samples_per_dimple=n, format_version=FORMAT_VERSION,
-            doc=js.relative_to(ctx.out_dir).as_posix())
-    ctx.add("mask_sampling_template_doc", js, "description of the mask sampling template arrays")

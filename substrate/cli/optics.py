@@ -7,13 +7,11 @@ import json
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_parser"]
+from ..optics import PET_INDEX, Film, optics_summary, plot_echo
+from .common import EXIT_OK, add_design_args, design_from_args
 
 
-def add_parser(sub: Any) -> None:
-    """Register ``optics`` on the subcommand parsers of ``substrate``."""
-    from .cli import add_design_args
-
+def register(sub: Any) -> None:
     p = sub.add_parser(
         "optics",
         help="lighting directions of the dimples: coverage, mask echo, sensitivity to shape errors",
@@ -33,13 +31,10 @@ def add_parser(sub: Any) -> None:
                    help="refractive index of the film (default 1.65, PET)")
     p.add_argument("--view-tilt", type=float, default=None, metavar="DEG",
                    help="also report how a view tilted by DEG about x warps the map (seed Eq. 7)")
-    p.set_defaults(func=_cmd_optics)
+    p.set_defaults(func=run)
 
 
-def _cmd_optics(args: argparse.Namespace) -> int:
-    from .cli import EXIT_OK, design_from_args
-    from .optics import PET_INDEX, Film, optics_summary, plot_echo
-
+def run(args: argparse.Namespace) -> int:
     design = design_from_args(args)
     film = Film(gap_mm=args.gap_um * 1e-3, thickness_mm=args.film_um * 1e-3,
                 index=PET_INDEX if args.film_index is None else args.film_index)

@@ -16,21 +16,18 @@ import logging
 import math
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from .design import Design
-from .errors import ExportError
-from .io import atomic_write_bytes
-from .surface import file_height
-
-if TYPE_CHECKING:
-    from .build import BuildContext
+from ..errors import ExportError
+from ..io import atomic_write_bytes
+from ..model.design import Design
+from ..model.surface import file_height
 
 log = logging.getLogger(__name__)
 
-__all__ = ["render_sheet", "render_closeup", "stage", "VTK_WINDOW_ENV"]
+__all__ = ["render_sheet", "render_closeup", "VTK_WINDOW_ENV"]
 
 VTK_WINDOW_ENV = "VTK_DEFAULT_OPENGL_WINDOW"
 #: window size of both previews (px)
@@ -169,21 +166,3 @@ def render_closeup(design: Design, path: str | Path, *, polarity: str = "master"
                                CLOSEUP_SAMPLES, polarity, t - depth)
     cam = _camera((cx, cy, t - depth / 2), 2 * half, 35.0, 25.0, 1.9)
     return _render(pv, [(top, _LOOK)] + [(s, _SIDE_LOOK) for s in sides], cam, path)
-
-
-def stage(ctx: BuildContext) -> None:
-    """Build stage: the whole-sheet and close-up previews of the master (or first polarity)."""
-    from .heightmap import heightmap_polarity
-
-    d = ctx.design
-    pol = heightmap_polarity(ctx)
-    ctx.progress(f"preview {pol}: whole sheet, {WINDOW_PX[0]} x {WINDOW_PX[1]} px "
-                 "(pyvista off screen)")
-    p = render_sheet(d, ctx.path(f"{d.name}_preview_sheet.png"), polarity=pol)
-    ctx.add("preview_sheet_png", p, f"{pol} rendered, whole sheet (picture, not for manufacture)",
-            polarity=pol, samples_long_side=sheet_samples(d), vertical_exaggeration=1)
-    ctx.progress(f"preview {pol}: close-up of {CLOSEUP_PITCHES:g} pitches")
-    p = render_closeup(d, ctx.path(f"{d.name}_preview_closeup.png"), polarity=pol)
-    ctx.add("preview_closeup_png", p,
-            f"{pol} rendered, close-up of a few cells (picture, not for manufacture)",
-            polarity=pol, region_pitches=CLOSEUP_PITCHES, vertical_exaggeration=1)

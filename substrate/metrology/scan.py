@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ScanFormatError
+from ..errors import ScanCorrupt, ScanError, ScanNotRecognised
 
 log = logging.getLogger(__name__)
 
@@ -104,7 +104,7 @@ def unit_factor_mm(unit: str) -> float:
     """Millimetres per ``unit``."""
     key = parse_unit(unit)
     if key is None:
-        raise ScanFormatError(
+        raise ScanCorrupt(
             f"unit={unit!r} must be a length unit ({', '.join(sorted(_UNIT_MM))})"
         )
     return _UNIT_MM[key]
@@ -174,22 +174,22 @@ def read_scan(
 
     Raises
     ------
-    ScanFormatError
+    ScanCorrupt
         The file is missing, empty, truncated, or in no format we can read.
     """
     path = Path(path)
     try:
         raw = path.read_bytes()
     except OSError as e:
-        raise ScanFormatError(f"{path}: cannot read scan ({e.strerror})") from None
+        raise ScanError(f"{path}: cannot read scan ({e.strerror})") from None
     if not raw.strip():
-        raise ScanFormatError(f"{path}: the file is empty")
+        raise ScanCorrupt(f"{path}: the file is empty")
     if raw.startswith(b"PK\x03\x04"):
         _check_zip(path)
     if raw.startswith(b"Scan Parameters"):
         if not raw.endswith((b"\n", b"\r")):
             tail = raw.rstrip().rsplit(b"\n", 1)[-1].decode("latin-1").strip()
-            raise ScanFormatError(
+            raise ScanCorrupt(
                 f"{path}: the last line {tail!r} is incomplete: the file is truncated"
             )
         scan = _read_dektak_csv(path, raw)
@@ -211,9 +211,9 @@ def _check_zip(path: Path) -> None:
         with zipfile.ZipFile(path) as zf:
             bad = zf.testzip()
     except (zipfile.BadZipFile, OSError, EOFError) as e:
-        raise ScanFormatError(f"{path}: the ZIP container is truncated or damaged ({e})") from None
+        raise ScanCorrupt(f"{path}: the ZIP container is truncated or damaged ({e})") from None
     if bad is not None:
-        raise ScanFormatError(
+        raise ScanCorrupt(
             f"{path}: member {bad!r} of the ZIP container is damaged (CRC mismatch)"
         )
 
@@ -225,13 +225,13 @@ def _finish(scan: Scan) -> Scan:
         scan.notes.append(f"{int((~ok).sum())} undefined points (dropouts) left out")
         x, z = x[ok], z[ok]
     if len(x) < 3:
-        raise ScanFormatError(f"{scan.source}: only {len(x)} valid points; a line scan needs more")
+        raise ScanCorrupt(f"{scan.source}: only {len(x)} valid points; a line scan needs more")
     if np.any(np.diff(x) < 0):
         order = np.argsort(x, kind="stable")
         x, z = x[order], z[order]
         scan.notes.append("points sorted by x (the file ran backwards or re-entered)")
     if np.any(np.diff(x) == 0):
-        raise ScanFormatError(
+        raise ScanCorrupt(
             f"{scan.source}: repeated x positions; a profile must advance along x"
         )
     scan.x_mm, scan.z_um = x, z
@@ -251,7 +251,7 @@ def _read_dektak_csv(path: Path, raw: bytes) -> Scan:
     """Dektak Vision64 CSV: heights via SurfaceTopography, x rebuilt from Length/points."""
     _, t = _st_topography(path)
     if t.dim != 1:
-        raise ScanFormatError(f"{path}: a Dektak CSV with {t.dim}-D data is not a line scan")
+        raise ScanCorrupt(f"{path}: a Dektak CSV with {t.dim}-D data is not a line scan")
     unit = t.unit
     z_um = np.asarray(t.heights(), float) * (unit_factor_mm(unit) * 1e3)
     meta = (t.info or {}).get("raw_metadata", {})
@@ -271,7 +271,7 @@ def _read_dektak_csv(path: Path, raw: bytes) -> Scan:
     length = _num_with_unit(meta.get("Length"))
     reso = _num_with_unit(meta.get("Resolution"))
     if col is None:
-        raise ScanFormatError(f"{path}: cannot find the lateral column of the Dektak scan data")
+        raise ScanCorrupt(f"{path}: cannot find the lateral column of the Dektak scan data")
     col_mm = col * _UNIT_MM[col_unit or "um"]
     quantum_mm = (
         10.0 ** -max(_decimals(v) for v in col_txt[: min(n, 200)]) * _UNIT_MM[col_unit or "um"]
@@ -283,7 +283,7 @@ def _read_dektak_csv(path: Path, raw: bytes) -> Scan:
         step_mm = length_mm / n
         if abs(step_mm - slope) > LATERAL_SLOPE_REL / n * step_mm:
             expected = round(length_mm / slope)
-            raise ScanFormatError(
+            raise ScanCorrupt(
                 f"{path}: {n} points over the header's Length {meta.get('Length')} make "
                 f"{step_mm * 1e3:.6g} um/sample, but the lateral column advances "
                 f"{slope * 1e3:.6g} um/sample: the file is truncated or edited "
@@ -297,7 +297,7 @@ def _read_dektak_csv(path: Path, raw: bytes) -> Scan:
                 * unit_factor_mm(reso[1] or "um")
             )
             if abs(step_mm - reso_mm) > half * 1.001:
-                raise ScanFormatError(
+                raise ScanCorrupt(
                     f"{path}: Length/points = {step_mm * 1e3:.6g} um/sample disagrees with the "
                     f"header's Resolution {meta.get('Resolution')}: truncated or edited"
                 )
@@ -317,7 +317,7 @@ def _read_dektak_csv(path: Path, raw: bytes) -> Scan:
         k = int(
             np.argmax(np.abs(col_mm - x_mm) > 0.5 * quantum_mm + LATERAL_MISFIT_STEPS * step_mm)
         )
-        raise ScanFormatError(
+        raise ScanCorrupt(
             f"{path}: the lateral column leaves the uniform grid by {misfit * 1e3:.3g} um "
             "near point "
             f"{k} (x = {col_txt[k]}): points are missing"
@@ -355,13 +355,13 @@ def _tip_radius_um(info: dict | None) -> float | None:
     try:
         tr = info["instrument"]["parameters"]["tip_radius"]  # type: ignore[index]
         return float(tr["value"]) * unit_factor_mm(tr.get("unit") or "um") * 1e3
-    except (KeyError, TypeError, ValueError, ScanFormatError):
+    except (KeyError, TypeError, ValueError, ScanCorrupt):
         return None
 
 
 # -- SurfaceTopography ------------------------------------------------------------------
 def _st_topography(path: Path):
-    """(format name, topography) read by SurfaceTopography; any failure is a ScanFormatError."""
+    """(format name, topography) read by SurfaceTopography; any failure is a ScanCorrupt."""
     try:
         import SurfaceTopography as st
 
@@ -369,7 +369,7 @@ def _st_topography(path: Path):
         return str(reader.format()), reader.topography()
     except Exception as e:  # noqa: BLE001 (any reader failure is a format error for the user)
         msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise ScanFormatError(
+        raise ScanNotRecognised(
             f"{path}: cannot read as a scan ({type(e).__name__}: {msg})"
         ) from None
 
@@ -380,7 +380,7 @@ def _read_with_surfacetopography(
     fmt, t = _st_topography(path)
     unit = t.unit or x_unit
     if unit is None:
-        raise ScanFormatError(f"{path}: the file gives no length unit; pass --x-unit and --z-unit")
+        raise ScanCorrupt(f"{path}: the file gives no length unit; pass --x-unit and --z-unit")
     fx = unit_factor_mm(unit)
     fz = fx if z_unit is None else unit_factor_mm(z_unit)
     notes: list[str] = []
@@ -394,7 +394,7 @@ def _read_with_surfacetopography(
         nx, ny = hh.shape
         r = ny // 2 if row is None else int(row)
         if not 0 <= r < ny:
-            raise ScanFormatError(
+            raise ScanCorrupt(
                 f"{path}: row={row} must be in 0..{ny - 1} of the {nx} x {ny} map"
             )
         dx = float(t.physical_sizes[0]) / nx
@@ -403,7 +403,7 @@ def _read_with_surfacetopography(
         notes.append(f"areal map {nx} x {ny}: row {r} along x (choose another with --row)")
         meta.update(areal_shape=[nx, ny], row=r, pixel_size_mm=[s * fx for s in t.pixel_size])
     else:
-        raise ScanFormatError(f"{path}: {t.dim}-D data is not a profile")
+        raise ScanCorrupt(f"{path}: {t.dim}-D data is not a profile")
     return Scan(
         x_mm=x * fx,
         z_um=h * (fz * 1e3),
@@ -547,24 +547,24 @@ def _numeric_table(text: str, path: Path) -> _Table | None:
         return None
     tail = lines[-1].strip()
     if footer_from == len(lines) - 1 and not ends_with_newline and re.match(r"[-+]?\.?\d", tail):
-        raise ScanFormatError(
+        raise ScanCorrupt(
             f"{path}: the last line {tail!r} is incomplete: the file is truncated"
         )
     if interrupted is not None:
-        raise ScanFormatError(
+        raise ScanCorrupt(
             f"{path}: line {interrupted + 1} ({lines[interrupted].strip()[:40]!r}) "
             "interrupts the data"
         )
     # a truncated last line: fewer fields, or a number cut short where the column is
     # written in one fixed format (e.g. 1.2345678e-05)
     if not ends_with_newline and (widths[-1] < ncol or _cut_short(data_lines, conv)):
-        raise ScanFormatError(
+        raise ScanCorrupt(
             f"{path}: the last line {data_lines[-1].strip()!r} is incomplete: the file is truncated"
         )
     bad = [i for i, w in enumerate(widths) if w != ncol]
     if bad:
         i = bad[0]
-        raise ScanFormatError(
+        raise ScanCorrupt(
             f"{path}: data line {i + 1} has {widths[i]} columns, the others {ncol}"
             + ("; the file is truncated" if i == len(widths) - 1 else "")
         )
@@ -642,7 +642,7 @@ def _scan_from_table(
 ) -> Scan:
     ncol = len(tab.columns)
     if not 1 <= z_column < ncol:
-        raise ScanFormatError(f"{path}: z_column={z_column} must be in 1..{ncol - 1}")
+        raise ScanCorrupt(f"{path}: z_column={z_column} must be in 1..{ncol - 1}")
     x, z = tab.columns[0], tab.columns[z_column]
     hx = hz = None
     if len(tab.names) == ncol:
@@ -660,13 +660,13 @@ def _scan_from_table(
     style = f"{sep}-separated" + (", decimal commas" if tab.decimal_comma else "")
     for what, h, o in (("x", hx, ox), ("z", hz, oz)):
         if h and o and h != o:
-            raise ScanFormatError(f"{path}: the header gives {what} in {h} but the option says {o}")
+            raise ScanCorrupt(f"{path}: the header gives {what} in {h} but the option says {o}")
     real_header = [h for h in tab.header if h.strip("#").strip()]
     if (hx or ox) and (hz or oz):
         ux, uz = hx or ox, hz or oz
         fmt = "text"
     elif real_header and not (ox and oz):
-        raise ScanFormatError(
+        raise ScanCorrupt(
             f"{path}: cannot tell the units of the columns from the header "
             f"{real_header[-1][:60]!r}; pass --x-unit and --z-unit"
         )
@@ -687,7 +687,7 @@ def _scan_from_table(
             fmt = "kla-text"
             notes.append("headerless text: read as KLA P-series text (x in mm, z in um)")
         else:
-            raise ScanFormatError(
+            raise ScanCorrupt(
                 f"{path}: headerless text whose x spans {span:g}: neither metres nor a KLA "
                 f"P-series scan in mm (at most {MAX_STYLUS_SCAN_MM:g}); pass --x-unit and --z-unit"
             )

@@ -9,11 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 from .design import Design
+from .polarity import Polarity
 
-__all__ = ["surface_height", "nearest_dimple", "POLARITY_SIGN", "to_part_frame", "file_height"]
-
-#: +1 where caps stand up from the plate (master), -1 where they are cut into it (substrate)
-POLARITY_SIGN = {"master": 1.0, "substrate": -1.0}
+__all__ = ["surface_height", "nearest_dimple", "to_part_frame", "file_height"]
 
 
 def nearest_dimple(design: Design, x, y) -> tuple[np.ndarray, np.ndarray]:
@@ -46,8 +44,7 @@ def surface_height(design: Design, x, y, polarity: str | None = None) -> np.ndar
     >>> round(float(surface_height(d, cx, cy, "master")) - d.base_thickness_mm, 6)
     0.157649
     """
-    pol = polarity or design.polarity
-    sign = POLARITY_SIGN[pol]
+    sign = Polarity.parse(polarity or design.polarity).sign
     _, rho = nearest_dimple(design, x, y)
     return design.base_thickness_mm + sign * design.cap.height(rho)
 

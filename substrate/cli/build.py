@@ -1,0 +1,61 @@
+"""``substrate build``: STEP, STL and the order package of a design."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+from ..pipeline import BuildOptions, build
+from .common import (
+    EXIT_OK,
+    add_design_args,
+    add_mask_args,
+    design_from_args,
+    mask_options,
+    print_artifacts,
+    progress,
+)
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("build", help="build STEP, STL and the order package of a design")
+    add_design_args(p)
+    p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default out/<name>)")
+    p.add_argument("--polarity", choices=("master", "substrate", "both"), default="both")
+    p.add_argument("--formats", default="step,stl", help="comma list of step, stl")
+    p.add_argument("--stl-tolerance-um", type=float, default=1.0, metavar="UM",
+                   help="STL chordal tolerance, a guarantee (default 1 um)")
+    p.add_argument("--heightmap-pixel-um", type=float, default=None, metavar="UM",
+                   help="pixel pitch of the height map and sag tables (default 10 um)")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty output folder")
+    add_mask_args(p)
+    p.set_defaults(func=run)
+
+
+def options_from_args(args: argparse.Namespace) -> BuildOptions:
+    pols = ("master", "substrate") if args.polarity == "both" else (args.polarity,)
+    return BuildOptions(
+        polarities=pols,
+        formats=frozenset(f for f in args.formats.split(",") if f.strip()),
+        stl_tolerance_mm=args.stl_tolerance_um * 1e-3,
+        heightmap_pixel_um=args.heightmap_pixel_um,
+        mask=mask_options(args),
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    design = design_from_args(args)
+    out = args.out or Path("out") / design.name
+    options = options_from_args(args)
+    options.check(design)  # refuse before the first line of progress
+    t0 = time.perf_counter()
+    progress(f"design {design.name}: {design.dimple_count} dimples of "
+             f"{design.dimple_diameter_mm:g} mm at {design.pitch_mm:g} mm pitch -> {out}")
+    ctx = build(design, out, options, force=args.force, progress=progress)
+    print(f"{'file':48s} {'size':>10s}  role")
+    print_artifacts(ctx.artifacts, 48)
+    print(f"{'manifest.json':48s} {'':>10s}  index of the above with sha256")
+    print(f"built in {time.perf_counter() - t0:.1f} s -> {out}")
+    return EXIT_OK

@@ -1,0 +1,115 @@
+"""What every command shares: exit codes, the parser, argument types, design selection,
+progress and the file table."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from ..model.design import DEFAULT_PRESET, PRESETS, Design, load_design, parse_wxh, preset
+
+#: 0 success, 1 a check found the part out of tolerance, 2 invalid input or design,
+#: 3 a check could not decide (neither conformance nor non-conformance proven)
+EXIT_OK, EXIT_FAIL, EXIT_INVALID, EXIT_INCONCLUSIVE = 0, 1, 2, 3
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with this tool's one-line error and exit code 2."""
+
+    def error(self, message: str) -> None:
+        self.exit(EXIT_INVALID, f"substrate: error: {message}\n")
+
+
+def size_arg(text: str) -> tuple[float, float]:
+    """argparse type of ``--size WxH`` (mm)."""
+    try:
+        return parse_wxh(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"size={text!r} must be WIDTHxHEIGHT in mm, e.g. 210x297") from None
+
+
+def progress(msg: str) -> None:
+    """Progress on stderr, time-stamped."""
+    print(f"[{time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+
+
+def human(n: float) -> str:
+    """A byte count for people: 58.7 MB."""
+    for unit in ("B", "kB", "MB", "GB"):
+        if n < 1000 or unit == "GB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1000
+    return str(n)
+
+
+def print_artifacts(artifacts: dict[str, dict[str, Any]], width: int) -> None:
+    """One line per written file: path, size, role and description."""
+    for role, a in artifacts.items():
+        print(f"{a['path']:{width}s} {human(a['bytes']):>10s}  {role}: {a['description']}")
+
+
+def manifest_path(p: Path) -> Path:
+    """A build folder stands for its ``manifest.json``."""
+    return p / "manifest.json" if p.is_dir() else p
+
+
+def add_design_args(p: argparse.ArgumentParser, *, positional: bool = True) -> None:
+    """DESIGN_FILE or --preset, and the design fields the command line may change."""
+    if positional:
+        p.add_argument("design_file", nargs="?", metavar="DESIGN_FILE",
+                       help="design file (TOML or JSON, or a build's manifest.json)")
+    p.add_argument("--preset", choices=sorted(PRESETS), help="a built-in design")
+    p.add_argument("--size", type=size_arg, metavar="WxH", help="plate size in mm, e.g. 210x297")
+    p.add_argument("--pitch", type=float, metavar="MM", help="centre-to-centre pitch (mm)")
+    p.add_argument("--margin", type=float, metavar="MM", help="margin around the dimple field (mm)")
+    p.add_argument("--name", help="design name (names the output folder)")
+    p.add_argument("--fiducial-kind", choices=("cross", "dot", "none"),
+                   help="registration marks in the margin")
+
+
+#: command-line flag (argparse dest) -> design field
+_DESIGN_FLAGS = {"size": "size_mm", "pitch": "pitch_mm", "margin": "margin_mm", "name": "name",
+                 "fiducial_kind": "fiducial_kind"}
+
+
+def design_from_args(args: argparse.Namespace) -> Design:
+    """The design a command works on: the file or preset, with the flags applied."""
+    from ..errors import DesignError
+
+    design_file = getattr(args, "design_file", None)
+    if design_file and args.preset:
+        raise DesignError("give a DESIGN_FILE or --preset, not both")
+    design = load_design(design_file) if design_file else preset(args.preset or DEFAULT_PRESET)
+    changes = {field: getattr(args, flag) for flag, field in _DESIGN_FLAGS.items()
+               if getattr(args, flag, None) is not None}
+    return design.replace(**changes) if changes else design
+
+
+def add_mask_args(p: argparse.ArgumentParser) -> None:
+    """The mask artwork options (``substrate build`` and ``substrate mask``)."""
+    g = p.add_argument_group("mask artwork")
+    g.add_argument("--toner-side", choices=("down", "up"), default="down",
+                   help="down: toner on the dimples, artwork mirrored (default); up: not mirrored")
+    g.add_argument("--scale-x", type=float, default=1.0, metavar="F",
+                   help="printer's measured x factor, printed / drawn length (see `substrate "
+                        "calibration`); the artwork is drawn 1/F about the sheet centre")
+    g.add_argument("--scale-y", type=float, default=1.0, metavar="F",
+                   help="printer's measured y factor")
+    g.add_argument("--gds", action="store_true", help="also write the artwork as GDSII")
+    g.add_argument("--mask-lattice", choices=("none", "dots", "rims"), default="none",
+                   help="extra layer: a dot at each dimple centre, or each rim circle")
+    g.add_argument("--csv-dimples", action="store_true",
+                   help="list every dimple centre in the fiducials CSV, part and mask frames")
+
+
+def mask_options(args: argparse.Namespace, polarity: str = "substrate"):
+    """The :class:`registration.mask.MaskOptions` the flags of :func:`add_mask_args` give."""
+    from registration.mask import MaskOptions
+
+    return MaskOptions(toner_side=args.toner_side, scale_x=args.scale_x, scale_y=args.scale_y,
+                       lattice=args.mask_lattice, polarity=polarity, gds=args.gds,
+                       csv_dimples=args.csv_dimples)

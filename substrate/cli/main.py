@@ -1,0 +1,54 @@
+"""Command line: ``substrate <command>``; the command table and the error boundary.
+
+Exit codes: 0 success, 1 a check found the part out of tolerance, 2 invalid input or design,
+3 a check could not decide, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+from ..errors import ContradictionError, SubstrateError
+from . import build, calibration, check, mask, optics, profile, spec
+from .common import EXIT_INVALID, EXIT_OK, Parser
+
+#: one module per command, each with ``register(sub)`` and ``run(args)``, in help order
+COMMANDS = (spec, build, optics, check, profile, mask, calibration)
+
+
+def make_parser() -> Parser:
+    parser = Parser(prog="substrate", description="Reflectance-paper substrates: design, "
+                    "STEP/STL, order package, registration artwork and scan checks.")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    sub = parser.add_subparsers(dest="command", parser_class=Parser)
+    for command in COMMANDS:
+        command.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = make_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return EXIT_INVALID
+    try:
+        return int(args.func(args))
+    except ContradictionError as e:
+        print(f"substrate: contradiction: {e}", file=sys.stderr)
+        return EXIT_INVALID
+    except SubstrateError as e:
+        print(f"substrate: error: {e}", file=sys.stderr)
+        return EXIT_INVALID
+    except BrokenPipeError:  # e.g. piped into head
+        return EXIT_OK
+    except KeyboardInterrupt:
+        print("substrate: interrupted; no partial file was left under a final name", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,47 @@
+"""``substrate mask``: the registration artwork of a built design for another mirror mode or
+printer scale.
+
+``substrate mask --design DIR/manifest.json [--toner-side down|up] [--scale-x F]
+[--scale-y F] --out DIR2`` writes it with its own ``manifest.json`` (the build's roles
+``mask_pdf``, ``mask_svg``, ``mask_dxf``, ``mask_gds``, ``fiducials_csv``).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from ..io import sha256_file
+from ..model.design import load_design
+from ..pipeline import BuildContext, BuildOptions, prepare_out_dir, write_manifest
+from ..pipeline.stages import stage_mask
+from .common import EXIT_OK, add_mask_args, mask_options, print_artifacts, progress
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("mask", help="mask registration artwork of a design, for a mirror mode "
+                                    "and printer scale",
+                       description=__doc__.split("\n\n")[1].replace("\n", " "))
+    p.add_argument("--design", type=Path, required=True, metavar="FILE",
+                   help="a build's manifest.json (or a design file)")
+    p.add_argument("--polarity", choices=("substrate", "master"), default="substrate",
+                   help="the part the mask is laid on (default: the substrate)")
+    add_mask_args(p)
+    p.add_argument("--out", type=Path, required=True, metavar="DIR2", help="output folder")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty output folder")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    design = load_design(args.design)
+    options = BuildOptions(polarities=(args.polarity,),
+                           mask=mask_options(args, polarity=args.polarity))
+    prepare_out_dir(args.out, args.force)
+    ctx = BuildContext(design=design, out_dir=args.out, options=options, progress=progress)
+    stage_mask(ctx)
+    ctx.extra["source"] = {"design_file": str(args.design), "sha256": sha256_file(args.design)}
+    write_manifest(ctx)
+    print_artifacts(ctx.artifacts, 40)
+    print(f"{'manifest.json':40s} {'':>10s}  index of the above with sha256")
+    return EXIT_OK

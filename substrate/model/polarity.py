@@ -1,0 +1,43 @@
+"""Which way the caps face: standing on the plate (master) or cut into it (substrate)."""
+
+from __future__ import annotations
+
+from enum import Enum
+
+from ..errors import DesignError
+
+__all__ = ["Polarity", "POLARITIES"]
+
+
+class Polarity(str, Enum):
+    """``master``: convex caps standing on the plate, like a microlens array;
+    ``substrate``: concave dimples cut into it (the part moulded on the master)."""
+
+    MASTER = "master"
+    SUBSTRATE = "substrate"
+
+    def __str__(self) -> str:
+        return self.value
+
+    @property
+    def sign(self) -> float:
+        """+1 where caps stand up from the plate, -1 where they are cut into it."""
+        return 1.0 if self is Polarity.MASTER else -1.0
+
+    @property
+    def other(self) -> Polarity:
+        return Polarity.SUBSTRATE if self is Polarity.MASTER else Polarity.MASTER
+
+    @classmethod
+    def parse(cls, value: object, name: str = "polarity") -> Polarity:
+        """The polarity named by ``value``; :class:`DesignError` naming ``name`` otherwise."""
+        try:
+            return cls(value)
+        except ValueError:
+            raise DesignError(
+                f"{name}={value!r} must be one of {', '.join(p.value for p in cls)}"
+            ) from None
+
+
+#: the polarity names, master first (the order files and tables use)
+POLARITIES = tuple(p.value for p in Polarity)

@@ -1,0 +1,10 @@
+"""The build pipeline: options, the context the stages share, the stages, the manifest."""
+
+from .builder import build
+from .context import BuildContext
+from .manifest import MANIFEST_NAME, manifest_dict, prepare_out_dir, write_manifest
+from .options import FORMATS, BuildOptions
+from .stages import STAGES
+
+__all__ = ["BuildContext", "BuildOptions", "FORMATS", "MANIFEST_NAME", "STAGES", "build",
+           "manifest_dict", "prepare_out_dir", "write_manifest"]

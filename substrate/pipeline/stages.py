@@ -1,0 +1,223 @@
+"""The build stages, in run order. Each is thin: it calls domain functions, writes their
+files atomically and registers each under its manifest role with :meth:`BuildContext.add`.
+
+To add a stage: write a function ``(ctx) -> None`` here and put it in :data:`STAGES` before
+the spec sheet, which lists every file written before it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from registration.artwork import write_dxf, write_gds, write_pdf, write_svg
+from registration.fiducials import place_fiducials
+from registration.mask import CSV_COLUMNS, fiducials_csv, mask_artwork
+
+from ..export import heightmap, preview, spec_sheet
+from ..export.mask_template import DEFAULT_SAMPLES, FORMAT_VERSION, write_mask_template
+from ..export.profiles import (
+    BUILD_LINES,
+    DEFAULT_STEP_MM,
+    lattice_line,
+    reference_profile,
+    write_reference_csv,
+)
+from ..export.step import write_step
+from ..export.stl import write_stl
+from ..io import atomic_write_text
+from ..optics import Film
+from .context import BuildContext
+
+__all__ = ["STAGES", "stage_centers", "stage_cad", "stage_mask_template", "stage_profiles",
+           "stage_mask", "stage_heightmaps", "stage_previews", "stage_spec_sheet"]
+
+
+def stage_centers(ctx: BuildContext) -> None:
+    """The dimple centres, part coordinates (role ``dimple_centers_csv``)."""
+    c = ctx.design.lattice.centers
+    lines = ["x_mm,y_mm"] + [f"{x:.6f},{y:.6f}" for x, y in c]
+    p = atomic_write_text(ctx.path(f"{ctx.stem}_dimple_centers.csv"), "\n".join(lines) + "\n")
+    ctx.add("dimple_centers_csv", p, f"{len(c)} dimple centres, part coordinates (mm)")
+
+
+def stage_cad(ctx: BuildContext) -> None:
+    """STEP and STL of each polarity (roles ``<polarity>_step``, ``<polarity>_stl``)."""
+    o = ctx.options
+    for pol in o.polarities:
+        if "step" in o.formats:
+            ctx.progress(f"STEP {pol}: {ctx.design.dimple_count} caps")
+            p, _ = write_step(ctx.design, ctx.path(f"{ctx.stem}_{pol}.step"), polarity=pol)
+            ctx.add(f"{pol}_step", p, f"{pol}: one closed solid, exact spherical faces (AP214, mm)")
+        if "stl" in o.formats:
+            ctx.progress(f"STL {pol}: chordal tolerance {o.stl_tolerance_mm * 1e3:g} um")
+            p, info = write_stl(ctx.design, ctx.path(f"{ctx.stem}_{pol}.stl"), polarity=pol,
+                                tolerance_mm=o.stl_tolerance_mm)
+            ctx.add(f"{pol}_stl", p, f"{pol}: binary STL, watertight", **info)
+
+
+def stage_mask_template(ctx: BuildContext) -> None:
+    """The mask sampling template (roles ``mask_sampling_template``, ``..._doc``)."""
+    n = DEFAULT_SAMPLES
+    ctx.progress(f"mask template: {n} x {n} samples per dimple, {ctx.design.dimple_count} dimples")
+    npz, js, desc = write_mask_template(ctx.design, ctx.out_dir, samples=n, film=Film(),
+                                        stem=ctx.stem)
+    s = desc["summary"]
+    ctx.add("mask_sampling_template", npz,
+            f"mask sampling template: {n} x {n} film samples per dimple with primary and echo "
+            f"lighting directions (max echo {s['max_echo_deviation_deg'] or float('nan'):.1f} "
+            f"deg); see {js.name}", samples_per_dimple=n, format_version=FORMAT_VERSION,
+            doc=js.relative_to(ctx.out_dir).as_posix())
+    ctx.add("mask_sampling_template_doc", js, "description of the mask sampling template arrays")
+
+
+def stage_profiles(ctx: BuildContext) -> None:
+    """Reference cross-sections along the rows and the 60 deg direction.
+
+    For each built polarity, registers ``profile_reference_row_x`` and
+    ``profile_reference_row_60`` (the design's own polarity, or the first built one) and
+    ``profile_reference_<line>_<polarity>`` for the other.
+    """
+    design = ctx.design
+    if len(design.lattice) == 0:
+        return
+    pols = ctx.options.polarities
+    primary = design.polarity if design.polarity in pols else pols[0]
+    for name in BUILD_LINES:
+        line = lattice_line(design, name)
+        for pol in pols:
+            ctx.progress(f"reference profile {name} ({pol})")
+            prof = reference_profile(design, line, polarity=pol, step_mm=DEFAULT_STEP_MM)
+            p = write_reference_csv(ctx.path(f"{ctx.stem}_profile_{name}_{pol}.csv"), prof)
+            role = (
+                f"profile_reference_{name}" if pol == primary else f"profile_reference_{name}_{pol}"
+            )
+            ctx.add(role, p, f"{pol}: reference cross-section along {line.description} (x_mm, z_um)",
+                    polarity=pol, line=name, step_mm=DEFAULT_STEP_MM, points=len(prof.x_mm),
+                    start_mm=list(line.start_mm), end_mm=list(line.end_mm),
+                    dimples_crossed=len(prof.crossings), tip_radius_um=prof.tip_radius_um)
+
+
+#: how the marks stand in each generation (a manifest entry of the mask stage)
+FIDUCIAL_RELIEF = {
+    "master": "marks and vernier combs standing {h:g} mm",
+    "substrate": "marks and vernier combs are recessed {h:g} mm (moulded from the master)",
+    "replica_of_substrate": "standing again (a copy of the master)",
+    "pins": "through holes in every generation",
+}
+CHIRALITY = ("every moulding turns the part over, so the master's files are drawn "
+             "mirrored (x -> W - x, see manifest 'frames'): the substrate moulded from "
+             "it, face up, is in part coordinates, which the artwork and the fiducial "
+             "list use; the substrate STEP/STL are in part coordinates.")
+
+
+def stage_mask(ctx: BuildContext) -> None:
+    """Mask artwork (PDF, SVG, DXF, optional GDSII) and the fiducial table."""
+    m = ctx.options.mask
+    design = ctx.design
+    fids = place_fiducials(design)
+    ctx.progress(f"mask artwork: {len(fids)} registration features, toner side {m.toner_side}, "
+                 f"printer scale {m.scale_x:g} x {m.scale_y:g}")
+    art, t, info = mask_artwork(design, fids, toner_side=m.toner_side, scale_x=m.scale_x,
+                                scale_y=m.scale_y, polarity=m.polarity, lattice=m.lattice)
+    stem = f"{ctx.stem}_mask"
+    meta = {"page_mm": info["page_mm"], "toner_side": m.toner_side, "mirrored": info["mirrored"],
+            "printer_scale": info["printer_scale"]}
+    what = f"mask artwork, page = plate {design.size_mm[0]:g} x {design.size_mm[1]:g} mm, " \
+           f"toner side {m.toner_side}{' (mirrored)' if info['mirrored'] else ''}"
+    ctx.add("mask_pdf", write_pdf(art, ctx.path(f"{stem}.pdf")),
+            f"{what}; print at 100 % / actual size", **meta)
+    ctx.add("mask_svg", write_svg(art, ctx.path(f"{stem}.svg")),
+            f"{what}; width/height in mm, 1 user unit = 1 mm", **meta)
+    ctx.add("mask_dxf", write_dxf(art, ctx.path(f"{stem}.dxf")),
+            f"{what}; $INSUNITS = 4 (mm)", **meta)
+    if m.gds:
+        ctx.add("mask_gds", write_gds(art, ctx.path(f"{stem}.gds"), cell_name="MASK"),
+                f"{what}; GDSII, 1 user unit = 1 mm, 1 nm grid", **meta)
+    p = atomic_write_text(ctx.path(f"{ctx.stem}_fiducials.csv"),
+                          fiducials_csv(design, fids, t, dimples=m.csv_dimples))
+    ctx.add("fiducials_csv", p, "registration features (and dimple centres)" if m.csv_dimples
+            else "registration features: part and mask coordinates (mm)",
+            columns=list(CSV_COLUMNS),
+            rows=len(fids) + (design.dimple_count if m.csv_dimples else 0))
+    ctx.extra["fiducials"] = [f.to_dict() for f in fids]
+    h = design.fiducial_height_mm
+    ctx.extra["registration"] = {
+        "fiducial_relief": {k: v.format(h=h) for k, v in FIDUCIAL_RELIEF.items()},
+        "chirality": CHIRALITY,
+        **info,
+    }
+
+
+def stage_heightmaps(ctx: BuildContext) -> None:
+    """The plate height map PNG, the Zemax grid sag and the x-y-z sag table."""
+    d = ctx.design
+    pol = ctx.options.shown_polarity
+    requested = ctx.options.heightmap_pixel_um
+    um, note = heightmap.plate_pixel_um(d, requested)
+    if note:
+        ctx.progress(note)
+    grid = heightmap.plate_grid(d, um * 1e-3)
+    ctx.progress(f"height map {pol}: {grid.nx} x {grid.ny} px at {um:g} um, 16-bit PNG")
+    p, meta = heightmap.write_heightmap_png(d, ctx.path(f"{d.name}_heightmap.png"), pixel_um=um,
+                                            polarity=pol)
+    if note:
+        meta["note"] = note
+    ctx.add("heightmap_png", p,
+            f"{pol} height map, 16-bit grey, {um:g} um pixels, "
+            f"{meta['height_um_per_level']:.4g} um per level (grayscale lithography)", **meta)
+    table_um = float(requested) if requested is not None else heightmap.DEFAULT_PIXEL_UM
+    ctx.progress(f"Zemax grid sag and x-y-z table {pol}: {heightmap.SAG_REGION_PITCHES:g}-pitch "
+                 f"region at {table_um:g} um")
+    p, meta = heightmap.write_zemax_grid_sag(d, ctx.path(f"{d.name}_zemax_grid_sag.dat"),
+                                             pixel_um=table_um, polarity=pol)
+    ctx.add("zemax_grid_sag", p,
+            f"{pol} OpticStudio grid sag (mm), {meta['points_x']} x {meta['points_y']} points "
+            f"over a {meta['region_mm'][0]:.3g} mm region", **meta)
+    p, meta = heightmap.write_sag_xyz(d, ctx.path(f"{d.name}_sag_xyz.txt"), pixel_um=table_um,
+                                      polarity=pol)
+    ctx.add("sag_xyz", p,
+            f"{pol} x-y-z sag table (um), {meta['points_x']} x {meta['points_y']} points "
+            f"over a {meta['region_mm'][0]:.3g} mm region", **meta)
+
+
+def stage_previews(ctx: BuildContext) -> None:
+    """The whole-sheet and close-up previews of the master (or the first polarity)."""
+    d = ctx.design
+    pol = ctx.options.shown_polarity
+    w, h = preview.WINDOW_PX
+    ctx.progress(f"preview {pol}: whole sheet, {w} x {h} px (pyvista off screen)")
+    p = preview.render_sheet(d, ctx.path(f"{d.name}_preview_sheet.png"), polarity=pol)
+    ctx.add("preview_sheet_png", p, f"{pol} rendered, whole sheet (picture, not for manufacture)",
+            polarity=pol, samples_long_side=preview.sheet_samples(d), vertical_exaggeration=1)
+    ctx.progress(f"preview {pol}: close-up of {preview.CLOSEUP_PITCHES:g} pitches")
+    p = preview.render_closeup(d, ctx.path(f"{d.name}_preview_closeup.png"), polarity=pol)
+    ctx.add("preview_closeup_png", p,
+            f"{pol} rendered, close-up of a few cells (picture, not for manufacture)",
+            polarity=pol, region_pitches=preview.CLOSEUP_PITCHES, vertical_exaggeration=1)
+
+
+def stage_spec_sheet(ctx: BuildContext) -> None:
+    """Spec sheet JSON and PDF over every file written so far (keep it last)."""
+    d = ctx.design
+    data = spec_sheet.spec_data(d, ctx.artifacts, fiducials=ctx.extra.get("fiducials"),
+                                polarities=ctx.options.polarities)
+    ctx.progress(f"spec sheet: {len(data['files'])} files listed with sha256, JSON and A4 PDF")
+    pj = spec_sheet.write_spec_json(data, ctx.path(f"{d.name}_spec_sheet.json"))
+    pp = spec_sheet.write_spec_pdf(d, data, ctx.path(f"{d.name}_spec_sheet.pdf"))
+    ctx.add("spec_sheet_json", pj, "spec sheet numbers, JSON (same as the PDF)",
+            files_listed=len(data["files"]))
+    ctx.add("spec_sheet_pdf", pp, "spec sheet, A4: plan, section, numbers, tolerances, files",
+            files_listed=len(data["files"]))
+
+
+#: (name, stage) in run order; the spec sheet stays last
+STAGES: tuple[tuple[str, Callable[[BuildContext], None]], ...] = (
+    ("dimple centres", stage_centers),
+    ("CAD", stage_cad),
+    ("mask sampling template", stage_mask_template),
+    ("reference profiles", stage_profiles),
+    ("mask artwork", stage_mask),
+    ("height maps", stage_heightmaps),
+    ("previews", stage_previews),
+    ("spec sheet", stage_spec_sheet),
+)
