@@ -41,7 +41,8 @@ def run(args: argparse.Namespace) -> int:
         writers.append(("gds", write_gds))
     for ext, w in writers:
         artifacts[f"calibration_{ext}"] = artifact_entry(
-            args.out, w(art, args.out / f"calibration.{ext}"), f"{what}; print at 100 % / actual size")
+            args.out, w(art, args.out / f"calibration.{ext}"),
+            f"{what}; print at 100 % / actual size")
     write_json_manifest(args.out, {**tool_header(), "calibration": info,
                                    "artifacts": dict(sorted(artifacts.items()))})
     print_artifacts(artifacts, 40)

@@ -46,7 +46,8 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. piped into head
         return EXIT_OK
     except KeyboardInterrupt:
-        print("substrate: interrupted; no partial file was left under a final name", file=sys.stderr)
+        print("substrate: interrupted; no partial file was left under a final name",
+              file=sys.stderr)
         return 130
 
 

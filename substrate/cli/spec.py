@@ -16,10 +16,12 @@ _UNITS = {"_mm": "mm", "_um": "um", "_deg": "deg", "_mm3": "mm^3"}
 
 
 def register(sub: Any) -> None:
-    p = sub.add_parser("spec", help="derived numbers of a design or of a cap given by two quantities")
+    p = sub.add_parser("spec",
+                       help="derived numbers of a design or of a cap given by two quantities")
     p.add_argument("--preset", choices=sorted(PRESETS))
     p.add_argument("--diameter", type=float, metavar="MM", help="dimple (rim) diameter")
-    p.add_argument("--angle", type=float, metavar="DEG", help="subtended angle at the sphere centre")
+    p.add_argument("--angle", type=float, metavar="DEG",
+                   help="subtended angle at the sphere centre")
     p.add_argument("--radius", type=float, metavar="MM", help="sphere radius (radius of curvature)")
     p.add_argument("--sag", type=float, metavar="MM", help="sag (depth) of the cap")
     p.add_argument("--pitch", type=float, metavar="MM")
@@ -72,7 +74,8 @@ def _field_numbers(args: argparse.Namespace, base: Design | None, cap: Cap,
     """Fill factor, and with a plate size the dimple count."""
     if args.size is None and base is None:
         if pitch < cap.diameter_mm:
-            raise DesignError(f"pitch_mm={pitch:g} must be >= dimple_diameter_mm={cap.diameter_mm:g}")
+            raise DesignError(
+                f"pitch_mm={pitch:g} must be >= dimple_diameter_mm={cap.diameter_mm:g}")
         return {"fill_factor": math.pi * cap.diameter_mm**2 / (2 * math.sqrt(3) * pitch**2)}
     d = Design(
         name=base.name if base else "spec", dimple_diameter_mm=cap.diameter_mm,

@@ -53,7 +53,8 @@ class Tolerances:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            object.__setattr__(self, f.name, _positive(f"tolerances.{f.name}", getattr(self, f.name)))
+            v = _positive(f"tolerances.{f.name}", getattr(self, f.name))
+            object.__setattr__(self, f.name, v)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -71,7 +72,7 @@ class Design:
     >>> Design(name="x", dimple_diameter_mm=1.0, pitch_mm=0.9, size_mm=(10, 10))
     Traceback (most recent call last):
     ...
-    substrate.errors.DesignError: pitch_mm=0.9 must be >= dimple_diameter_mm=1.0: overlapping caps (hexagonal cells) are not built; use pitch = diameter for touching rims
+    substrate.errors.DesignError: pitch_mm=0.9 must be >= dimple_diameter_mm=1.0: overlapping ...
     """
 
     name: str = "design"
@@ -97,19 +98,38 @@ class Design:
     tolerances: Tolerances = field(default_factory=Tolerances)
 
     def __post_init__(self) -> None:
-        s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen init)
+        self._check_name()
+        self._set_cap()
+        self._set_pitch()
+        self._set_plate()
+        self._set_marks()
+        if isinstance(self.tolerances, dict):
+            self._set("tolerances", _tolerances_from(self.tolerances))
+        self._check_thickness()
+        self._set_field()
+        self._check_touching()
+
+    # -- validation steps (each normalises its fields or raises DesignError) ---------------
+    def _set(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)  # frozen: fields are set once, here
+
+    def _check_name(self) -> None:
         if not isinstance(self.name, str) or not _NAME_RE.match(self.name):
             raise DesignError(
                 f"name={self.name!r} must be 1-80 characters of letters, digits, '.', '_' or '-' "
                 "(it names the output folder)"
             )
-        d = _positive("dimple_diameter_mm", self.dimple_diameter_mm)
-        s("dimple_diameter_mm", d)
+
+    def _set_cap(self) -> None:
+        self._set("dimple_diameter_mm", _positive("dimple_diameter_mm", self.dimple_diameter_mm))
         a = _positive("subtended_angle_deg", self.subtended_angle_deg)
         if not a < 180:
-            raise DesignError(f"subtended_angle_deg={self.subtended_angle_deg!r} must be in (0, 180)")
-        s("subtended_angle_deg", a)
-        # pitch / land
+            raise DesignError(
+                f"subtended_angle_deg={self.subtended_angle_deg!r} must be in (0, 180)")
+        self._set("subtended_angle_deg", a)
+
+    def _set_pitch(self) -> None:
+        d = self.dimple_diameter_mm
         if self.pitch_mm is None and self.land_mm is None:
             raise DesignError("give pitch_mm or land_mm (the gap between neighbouring rims)")
         if self.pitch_mm is not None:
@@ -122,8 +142,7 @@ class Design:
                         f"dimple_diameter_mm + land_mm = {d + land:g}; give only one"
                     )
         else:
-            land = _positive("land_mm", self.land_mm, allow_zero=True)
-            p = d + land
+            p = d + _positive("land_mm", self.land_mm, allow_zero=True)
         if p < d - TOL.length_mm:
             raise DesignError(
                 f"pitch_mm={p:g} must be >= dimple_diameter_mm={d:g}: overlapping caps "
@@ -131,36 +150,41 @@ class Design:
             )
         if abs(p - d) <= TOL.length_mm:
             p = d  # touching rims: snap, so tangent points coincide exactly
-        s("pitch_mm", p)
-        s("land_mm", p - d)
-        s("polarity", Polarity.parse(self.polarity).value)
-        s("margin_mm", _positive("margin_mm", self.margin_mm, allow_zero=True))
-        t = _positive("base_thickness_mm", self.base_thickness_mm)
-        s("base_thickness_mm", t)
+        self._set("pitch_mm", p)
+        self._set("land_mm", p - d)
+
+    def _set_plate(self) -> None:
+        self._set("polarity", Polarity.parse(self.polarity).value)
+        self._set("margin_mm", _positive("margin_mm", self.margin_mm, allow_zero=True))
+        self._set("base_thickness_mm", _positive("base_thickness_mm", self.base_thickness_mm))
         if self.lattice_angle_deg not in (0, 90) or isinstance(self.lattice_angle_deg, bool):
             raise DesignError(
                 f"lattice_angle_deg={self.lattice_angle_deg!r} must be 0 (rows along x) "
                 "or 90 (rows along y)"
             )
-        s("lattice_angle_deg", float(self.lattice_angle_deg))
+        self._set("lattice_angle_deg", float(self.lattice_angle_deg))
+
+    def _set_marks(self) -> None:
         if self.fiducial_kind not in FIDUCIAL_KINDS:
             raise DesignError(
                 f"fiducial_kind={self.fiducial_kind!r} must be one of {', '.join(FIDUCIAL_KINDS)}"
             )
-        s("fiducial_size_mm", _positive("fiducial_size_mm", self.fiducial_size_mm))
-        s("fiducial_height_mm", _positive("fiducial_height_mm", self.fiducial_height_mm))
+        self._set("fiducial_size_mm", _positive("fiducial_size_mm", self.fiducial_size_mm))
+        self._set("fiducial_height_mm", _positive("fiducial_height_mm", self.fiducial_height_mm))
         if not isinstance(self.pin_holes, bool):
             raise DesignError(f"pin_holes={self.pin_holes!r} must be true or false")
-        s("pin_diameter_mm", _positive("pin_diameter_mm", self.pin_diameter_mm))
-        if isinstance(self.tolerances, dict):
-            s("tolerances", _tolerances_from(self.tolerances))
-        cap = self.cap
-        if t <= cap.sag_mm + TOL.length_mm:
+        self._set("pin_diameter_mm", _positive("pin_diameter_mm", self.pin_diameter_mm))
+
+    def _check_thickness(self) -> None:
+        t, sag = self.base_thickness_mm, self.cap.sag_mm
+        if t <= sag + TOL.length_mm:
             raise DesignError(
-                f"base_thickness_mm={t:g} must be > sag {cap.sag_mm:.4f} mm so that the "
+                f"base_thickness_mm={t:g} must be > sag {sag:.4f} mm so that the "
                 "substrate's dimples do not cut through the plate"
             )
-        # field: plate size, or rows x columns
+
+    def _set_field(self) -> None:
+        """The plate size, given or derived from rows x columns; room for one dimple."""
         if self.size_mm is not None:
             if self.rows is not None or self.columns is not None:
                 raise DesignError("give size_mm or rows and columns, not both")
@@ -168,7 +192,7 @@ class Design:
                 w, h = self.size_mm
             except (TypeError, ValueError):
                 raise DesignError(f"size_mm={self.size_mm!r} must be [width, height]") from None
-            s("size_mm", (_positive("size_mm width", w), _positive("size_mm height", h)))
+            self._set("size_mm", (_positive("size_mm width", w), _positive("size_mm height", h)))
         else:
             if self.rows is None or self.columns is None:
                 raise DesignError("give size_mm = [width, height] or both rows and columns")
@@ -176,26 +200,29 @@ class Design:
                 v = getattr(self, k)
                 if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                     raise DesignError(f"{k}={v!r} must be a whole number >= 1")
-            s("size_mm", self._size_for(self.rows, self.columns))
+            self._set("size_mm", self._size_for(self.rows, self.columns))
         w, h = self.size_mm
-        m = self.margin_mm
+        m, d = self.margin_mm, self.dimple_diameter_mm
         fw, fh = w - 2 * m, h - 2 * m
         if min(fw, fh) + TOL.length_mm < d:
             raise DesignError(
                 f"size_mm={w:g}x{h:g} with margin_mm={m:g} leaves a {fw:g} x {fh:g} mm field, "
                 f"too small for one dimple of {d:g} mm"
             )
+
+    def _check_touching(self) -> None:
+        """Touching rims are built only where every rim lies in a lattice triangle."""
         lat = self.lattice
-        if abs(p - d) <= TOL.length_mm and len(lat) > 1:
-            nb = lat.neighbour_table()
-            tri = lat.triangles()
-            in_tri = set(map(int, tri.ravel()))
-            touching = [i for i in range(len(lat)) if (nb[i] >= 0).any() and i not in in_tri]
-            if touching:
-                raise DesignError(
-                    "touching rims (pitch = diameter) need at least two rows of dimples; "
-                    f"this field holds {len(lat)} in one row: widen the field or add land"
-                )
+        if abs(self.pitch_mm - self.dimple_diameter_mm) > TOL.length_mm or len(lat) <= 1:
+            return
+        nb = lat.neighbour_table()
+        in_tri = set(map(int, lat.triangles().ravel()))
+        touching = [i for i in range(len(lat)) if (nb[i] >= 0).any() and i not in in_tri]
+        if touching:
+            raise DesignError(
+                "touching rims (pitch = diameter) need at least two rows of dimples; "
+                f"this field holds {len(lat)} in one row: widen the field or add land"
+            )
 
     # -- construction helpers -------------------------------------------------------------
     def _size_for(self, rows: int, columns: int) -> tuple[float, float]:

@@ -51,7 +51,8 @@ class Lattice:
         t = math.radians(self.angle_deg)
         p = self.pitch_mm
         return np.array(
-            [[p * math.cos(t), p * math.sin(t)], [p * math.cos(t + math.pi / 3), p * math.sin(t + math.pi / 3)]]
+            [[p * math.cos(t), p * math.sin(t)],
+             [p * math.cos(t + math.pi / 3), p * math.sin(t + math.pi / 3)]]
         )
 
     def directions(self) -> np.ndarray:
@@ -86,7 +87,8 @@ class Lattice:
         return lo, table
 
     def nearest_site(self, xy: np.ndarray) -> np.ndarray:
-        """Axial coordinates of the nearest site of the infinite lattice to each point (hex rounding)."""
+        """Axial coordinates of the nearest site of the infinite lattice to each point
+        (hex rounding)."""
         f = (np.asarray(xy, float) - self.origin) @ np.linalg.inv(self.basis)
         x, z = f[..., 0], f[..., 1]
         y = -x - z
@@ -159,7 +161,8 @@ def hex_lattice(
     eps = TOL.length_mm
     dv = p * math.sqrt(3) / 2
     if span_u + eps < d or span_v + eps < d:
-        return Lattice(p, float(angle_deg), np.zeros(2), np.zeros((0, 2), np.int64), np.zeros((0, 2)))
+        empty = np.zeros((0, 2), np.int64)
+        return Lattice(p, float(angle_deg), np.zeros(2), empty, np.zeros((0, 2)))
     n_rows = int(math.floor((span_v - d + eps) / dv)) + 1
     n_even = int(math.floor((span_u - d + eps) / p)) + 1
     n_odd = n_even if (n_even - 1) * p + p / 2 <= span_u - d + eps else n_even - 1

@@ -44,7 +44,8 @@ def prepare_out_dir(out_dir: Path, force: bool) -> None:
         if not force:
             raise OutputExistsError(
                 f"output folder {out_dir} is not empty; pass --force to overwrite it")
-        (out_dir / MANIFEST_NAME).unlink(missing_ok=True)  # the old index must not outlive its files
+        # the old index goes first: it must not outlive the files it lists
+        (out_dir / MANIFEST_NAME).unlink(missing_ok=True)
         for part in out_dir.glob(".*.part"):
             part.unlink()
     out_dir.mkdir(parents=True, exist_ok=True)

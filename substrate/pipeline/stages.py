@@ -91,7 +91,8 @@ def stage_profiles(ctx: BuildContext) -> None:
             role = (
                 f"profile_reference_{name}" if pol == primary else f"profile_reference_{name}_{pol}"
             )
-            ctx.add(role, p, f"{pol}: reference cross-section along {line.description} (x_mm, z_um)",
+            what = f"{pol}: reference cross-section along {line.description} (x_mm, z_um)"
+            ctx.add(role, p, what,
                     polarity=pol, line=name, step_mm=DEFAULT_STEP_MM, points=len(prof.x_mm),
                     start_mm=list(line.start_mm), end_mm=list(line.end_mm),
                     dimples_crossed=len(prof.crossings), tip_radius_um=prof.tip_radius_um)

@@ -1,0 +1,45 @@
+"""The layout keeps its rules: import layers (import-linter contracts in pyproject.toml),
+the lint, and the size of modules and functions."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+SOURCES = sorted([*(ROOT / "substrate").rglob("*.py"), *(ROOT / "registration").rglob("*.py")])
+#: the limits ARCHITECTURE.md states
+MAX_MODULE_LINES = 600
+MAX_FUNCTION_LINES = 80
+
+
+def _run(tool: str, *args: str) -> subprocess.CompletedProcess:
+    exe = BIN / tool
+    if not exe.exists():
+        pytest.fail(f"{tool} is not installed beside {sys.executable}: pip install -e '.[test]'")
+    return subprocess.run([str(exe), *args], cwd=ROOT, capture_output=True, text=True)
+
+
+def test_import_contracts_are_kept():
+    r = _run("lint-imports")
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
+    assert "0 broken" in r.stdout
+
+
+def test_ruff_is_clean():
+    r = _run("ruff", "check", "--no-cache", ".")
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_module_and_function_sizes(path):
+    text = path.read_text()
+    assert text.count("\n") <= MAX_MODULE_LINES, f"{path.name}: split it by concern"
+    long = [f"{n.name} ({n.end_lineno - n.lineno + 1} lines)"
+            for n in ast.walk(ast.parse(text))
+            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and n.end_lineno - n.lineno + 1 > MAX_FUNCTION_LINES]
+    assert not long, f"{path.name}: {', '.join(long)}"
