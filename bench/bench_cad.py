@@ -1,4 +1,4 @@
-"""Scale benchmark of the STEP and STL exporters (issue 2, item 9). Not part of pytest.
+"""Scale benchmark of the STEP and STL exporters against a naive CadQuery route. Not part of pytest.
 
 Run from the repository root::
 
@@ -37,7 +37,7 @@ import tempfile
 import time
 from pathlib import Path
 
-# -- targets of issue 2, item 9 ----------------------------------------------------------
+# -- targets ---------------------------------------------------------------------------
 A4_SIZE_MM = (210.0, 297.0)
 MARGIN_MM = 1.0
 STEP_A4_MAX_S = 90.0
@@ -195,14 +195,15 @@ def _slope(caps: list[int], secs: list[float]) -> float:
     ys = [math.log(s) for s in secs]
     mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
     sxx = sum((x - mx) ** 2 for x in xs)
-    return sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sxx
+    return sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True)) / sxx
 
 
 def run(args: argparse.Namespace) -> int:
     env = _environment()
     root = Path(args.workdir or tempfile.gettempdir())
     free = shutil.disk_usage(root).free
-    _say(f"scale benchmark, {POLARITY} polarity, 1.0 mm caps at 1.05 mm pitch, margin {MARGIN_MM} mm,"
+    _say(f"scale benchmark, {POLARITY} polarity, 1.0 mm caps at 1.05 mm pitch, margin "
+         f"{MARGIN_MM} mm,"
          f" fiducials {args.fiducial_kind!r}; STL tolerance {STL_TOLERANCE_MM * 1e3:g} um",
          f"python {env['python']}, numpy {env['numpy']}, cadquery {env.get('cadquery', '?')},"
          f" {env['cpus']} cpus; {_load()} at start; {_fmt_bytes(free)} free in {root}")
@@ -231,7 +232,8 @@ def run(args: argparse.Namespace) -> int:
             row.update(step=step, stl=stl, numpy=ref)
             results.append(row)
             _say(f"  {label:>7} {row['caps']:>7,} caps: STEP {min(step['wall_s']):7.2f} s,"
-                 f" STL {min(stl['wall_s']):7.2f} s, numpy {min(ref['wall_s']):6.3f} s  ({_load()})")
+                 f" STL {min(stl['wall_s']):7.2f} s,"
+                 f" numpy {min(ref['wall_s']):6.3f} s  ({_load()})")
         naive = None
         if not args.skip_naive:
             design = _design(NAIVE_ROWS, args.fiducial_kind)
@@ -251,7 +253,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _report(results: list[dict], naive: dict | None, args, env: dict, total_s: float) -> dict:
-    hdr = (f"{'plate':>7} {'caps':>7} | {'STEP s':>7} {'cold':>6} {'ms/cap':>7} {'size':>9} {'RSS':>8}"
+    hdr = (f"{'plate':>7} {'caps':>7} | {'STEP s':>7} {'cold':>6} {'ms/cap':>7} {'size':>9} "
+           f"{'RSS':>8}"
            f" | {'STL s':>6} {'cold':>6} {'ms/cap':>7} {'size':>9} {'RSS':>8} {'triangles':>11}"
            f" | {'numpy s':>7} {'STL/np':>6}")
     lines = ["", hdr, "-" * len(hdr)]
@@ -271,7 +274,8 @@ def _report(results: list[dict], naive: dict | None, args, env: dict, total_s: f
             f" | {r['numpy_best_s']:7.3f} {r['stl_over_numpy']:6.2f}")
     lines.append(f"(best of {args.repeat} wall-clock runs; 'cold' = first run in a fresh process;"
                  " RSS = the worker's peak resident memory)")
-    cpu = ", ".join(f"{r['label']} STEP {min(r['step']['cpu_s']):.2f} / STL {min(r['stl']['cpu_s']):.2f}"
+    cpu = ", ".join(f"{r['label']} STEP {min(r['step']['cpu_s']):.2f}"
+                    f" / STL {min(r['stl']['cpu_s']):.2f}"
                     for r in results)
     lines.append(f"CPU seconds of the export call: {cpu}")
     tol = [r["stl"]["info"].get("deviation_bound_um") for r in results]
@@ -281,7 +285,8 @@ def _report(results: list[dict], naive: dict | None, args, env: dict, total_s: f
         lines += [
             "",
             f"naive CadQuery route, {naive['caps']:,} caps (one run): boolean {w['boolean']:.2f} s,"
-            f" clean {w['clean']:.2f} s, STEP write {w['step_write']:.2f} s, mesh {w['mesh']:.2f} s,"
+            f" clean {w['clean']:.2f} s, STEP write {w['step_write']:.2f} s,"
+            f" mesh {w['mesh']:.2f} s,"
             f" STL write {w['stl_write']:.2f} s; peak RSS {_fmt_bytes(naive['peak_rss_bytes'])}",
             f"  STEP route (boolean + clean + write) {naive['step_route_s']:.2f} s ="
             f" {naive['step_route_s'] / naive['caps'] * 1e3:.2f} ms/cap,"
@@ -370,10 +375,12 @@ def _report(results: list[dict], naive: dict | None, args, env: dict, total_s: f
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes only (smoke run, no A4)")
-    ap.add_argument("--skip-naive", action="store_true", help="do not time the naive CadQuery route")
+    ap.add_argument("--skip-naive", action="store_true",
+                    help="do not time the naive CadQuery route")
     ap.add_argument("--json", metavar="FILE", help="also write all numbers as JSON")
     ap.add_argument("--repeat", type=int, default=3, help="runs per export; the fastest counts")
-    ap.add_argument("--workdir", help="folder for the (large, deleted) outputs; default: system temp")
+    ap.add_argument("--workdir",
+                    help="folder for the (large, deleted) outputs; default: system temp")
     ap.add_argument("--fiducial-kind", default="none", choices=("none", "cross", "dot"),
                     help="fiducial marks in the 1 mm margin (default none, like the naive route)")
     ap.add_argument("--worker", help=argparse.SUPPRESS)

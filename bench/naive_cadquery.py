@@ -12,7 +12,7 @@ writers, exactly as a CadQuery user would write it::
 
 Each sphere's centre is at ``z = t + sag - R``, so the part of it above the plate top is
 the cap (master polarity). ``cq.exporters.export(..., tolerance=1e-3)`` would be relative
-to the edge size, not 1 um (see ``shared/CAD-NOTES.md``), hence the explicit mesher call.
+to the edge size, not an absolute 1 um, hence the explicit mesher call.
 
 This module is not part of the library: it is imported by the benchmark's worker process
 only (``import cadquery`` costs 1 to 2 s and about 480 MB, kept out of the measured runs).
