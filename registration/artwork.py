@@ -33,8 +33,9 @@ import numpy as np
 
 from substrate.io import atomic_write_bytes, atomic_write_text
 
-__all__ = ["Piece", "Layer", "Artwork", "PageTransform", "text_pieces", "rect_piece",
-           "ring_piece", "write_pdf", "write_svg", "write_dxf", "write_gds", "GDS_LAYERS"]
+__all__ = ["Piece", "Layer", "Artwork", "PageTransform", "text_pieces", "text_size",
+           "rect_piece", "ring_piece", "write_pdf", "write_svg", "write_dxf", "write_gds",
+           "GDS_LAYERS"]
 
 #: fixed layer numbers of the GDSII output (datatype 0)
 GDS_LAYERS = {"outline": 1, "marks": 2, "verniers": 3, "pins": 4, "scale": 5, "text": 6,

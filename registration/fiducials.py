@@ -1,7 +1,7 @@
 r"""Registration features on the part: where they go, what they look like, what they need.
 
 Every feature lies in the margin, outside the dimple field, in part coordinates (mm, origin
-at the plate's lower-left corner, x right, y up, seen from above; see ``substrate.design``).
+at the plate's lower-left corner, x right, y up, seen from above; see ``substrate.model.design``).
 Three marks stand in an L in the corners, as far apart as the plate allows, and a fourth
 ("key") mark sits on the left edge just above the corner station, so that no reflection maps
 the set onto itself: a part or a mask that is turned over shows at once::
@@ -45,17 +45,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from substrate.errors import DesignError
-
-if TYPE_CHECKING:
-    from substrate.design import Design
+from substrate.model.design import Design
 
 __all__ = [
-    "Fiducial", "Circle", "Stadium", "place_fiducials", "outline", "circle_polygon",
+    "Fiducial", "Circle", "Stadium", "Extent", "place_fiducials", "outline", "circle_polygon",
+    "stadium_polygon", "local_box", "extent_bbox",
     "MARK_KINDS", "PIN_KINDS", "VERNIER_KINDS", "KINDS",
     "EDGE_CLEARANCE", "RIM_CLEARANCE", "FRAME_INNER", "FRAME_OUTER",
     "VERNIER_PITCH_MM", "VERNIER_STEP_MM", "VERNIER_HALF",
@@ -68,7 +67,7 @@ KINDS = MARK_KINDS + PIN_KINDS + VERNIER_KINDS
 
 #: part feature to plate edge, in feature sizes
 EDGE_CLEARANCE = 0.5
-#: part feature to the nearest dimple rim, in feature sizes (the issue's rule: one diameter)
+#: part feature to the nearest dimple rim, in feature sizes (one diameter)
 RIM_CLEARANCE = 1.0
 #: cross arm width, in mark sizes
 ARM_WIDTH = 0.2
@@ -107,6 +106,9 @@ _MARGIN_STEP_MM = 0.1
 _MARGIN_TRIES = 300
 #: lengths closer than this are equal in the clearance checks (mm)
 _EPS_MM = 1e-9
+
+#: a feature's footprint: ("circle", (cx, cy, r)) or ("rect", (x0, y0, x1, y1)), in mm
+Extent = tuple[str, tuple[float, ...]]
 
 
 class Circle(NamedTuple):
@@ -180,8 +182,9 @@ class Fiducial:
         return out
 
     # -- geometry in a local frame: u along the comb / slot, v across -------------------
-    def _frame(self) -> tuple[np.ndarray, np.ndarray]:
-        """Unit vectors (u, v) of a vernier: v from the part bars towards the mask bars."""
+    def frame(self) -> tuple[np.ndarray, np.ndarray]:
+        """Unit vectors (u, v) of a vernier: u along the comb (+x or +y), v from the part
+        bars towards the mask bars (along ``axis_deg``)."""
         a = math.radians(self.axis_deg)
         v = np.array([math.cos(a), math.sin(a)])
         v = np.round(v, 12)
@@ -194,8 +197,8 @@ class Fiducial:
         pitch = self.pitch_mm - (VERNIER_STEP_MM if mask else 0.0)
         return k * pitch
 
-    def part_extent(self) -> tuple[str, tuple[float, ...]]:
-        """("circle", (cx, cy, r)) or ("rect", (x0, y0, x1, y1)): the footprint on the part."""
+    def part_extent(self) -> Extent:
+        """The footprint on the part: ("circle", (cx, cy, r)) or ("rect", (x0, y0, x1, y1))."""
         if self.kind in MARK_KINDS or self.kind == "pin_hole":
             return "circle", (self.x_mm, self.y_mm, self.size_mm / 2)
         if self.kind == "pin_slot":
@@ -203,11 +206,12 @@ class Fiducial:
             hx = abs(math.cos(a)) * (self.length_mm - self.size_mm) / 2 + self.size_mm / 2
             hy = abs(math.sin(a)) * (self.length_mm - self.size_mm) / 2 + self.size_mm / 2
             return "rect", (self.x_mm - hx, self.y_mm - hy, self.x_mm + hx, self.y_mm + hy)
-        u, v = self._frame()
+        u, v = self.frame()
         half = self.bar_positions()[-1] + VERNIER_BAR_MM / 2
-        return "rect", _box(self.xy, u, v, (-half, half), (-(self.size_mm + VERNIER_INDEX_MM), 0.0))
+        depth = self.size_mm + VERNIER_INDEX_MM
+        return "rect", local_box(self.xy, u, v, (-half, half), (-depth, 0.0))
 
-    def mask_extent(self) -> tuple[str, tuple[float, ...]]:
+    def mask_extent(self) -> Extent:
         """Where the mask draws for this feature (part coordinates, before mirror and scale)."""
         if self.kind in MARK_KINDS:
             return "circle", (self.x_mm, self.y_mm, FRAME_OUTER * self.size_mm)
@@ -217,20 +221,44 @@ class Fiducial:
             if kind == "circle":
                 return kind, (e[0], e[1], e[2] + w)
             return kind, (e[0] - w, e[1] - w, e[2] + w, e[3] + w)
-        u, v = self._frame()
+        u, v = self.frame()
         half = self.bar_positions(mask=True)[-1] + VERNIER_LABEL_HALF_WIDTH_MM
         depth = self.size_mm + VERNIER_INDEX_MM + VERNIER_LABEL_GAP_MM + VERNIER_LABEL_MM
-        return "rect", _box(self.xy, u, v, (-half, half), (0.0, depth))
+        return "rect", local_box(self.xy, u, v, (-half, half), (0.0, depth))
 
 
-def _box(origin: np.ndarray, u: np.ndarray, v: np.ndarray, ur: tuple[float, float],
-         vr: tuple[float, float]) -> tuple[float, float, float, float]:
+# -- geometry shared by the CAD writers and the mask ----------------------------------------
+def local_box(origin: np.ndarray, u: np.ndarray, v: np.ndarray, ur: tuple[float, float],
+              vr: tuple[float, float]) -> tuple[float, float, float, float]:
+    """Bounding box (x0, y0, x1, y1) of the rectangle ``origin + a u + b v`` for ``a`` in
+    ``ur`` and ``b`` in ``vr``, with (u, v) a feature's :meth:`Fiducial.frame`.
+
+    Examples
+    --------
+    >>> local_box(np.array([1.0, 2.0]), np.array([0.0, 1.0]), np.array([1.0, 0.0]),
+    ...           (-0.5, 0.5), (0.0, 2.0))
+    (1.0, 1.5, 3.0, 2.5)
+    """
     pts = np.array([origin + a * u + b * v for a in ur for b in vr])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     return (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
 
 
-# -- outlines for the CAD writers ----------------------------------------------------------
+def extent_bbox(extent: Extent) -> tuple[float, float, float, float]:
+    """Bounding box (x0, y0, x1, y1) of a :meth:`Fiducial.part_extent` or
+    :meth:`Fiducial.mask_extent`.
+
+    Examples
+    --------
+    >>> extent_bbox(("circle", (1.0, 2.0, 0.5)))
+    (0.5, 1.5, 1.5, 2.5)
+    """
+    kind, e = extent
+    if kind == "circle":
+        return (e[0] - e[2], e[1] - e[2], e[0] + e[2], e[1] + e[2])
+    return e  # type: ignore[return-value]
+
+
 def circle_polygon(cx: float, cy: float, r: float, tol_mm: float) -> np.ndarray:
     """Counter-clockwise polygon inscribed in a circle, within ``tol_mm`` of it (chordal).
 
@@ -252,7 +280,10 @@ def circle_polygon(cx: float, cy: float, r: float, tol_mm: float) -> np.ndarray:
     return np.stack([cx + r * np.cos(t), cy + r * np.sin(t)], axis=1)
 
 
-def _stadium_polygon(s: Stadium, tol_mm: float) -> np.ndarray:
+def stadium_polygon(s: Stadium, tol_mm: float) -> np.ndarray:
+    """Counter-clockwise polygon of a :class:`Stadium`: each semicircle with the vertices of
+    half a :func:`circle_polygon` of radius ``s.r`` within ``tol_mm`` (ends included), the
+    straight sides joining them; the closing vertex is not repeated."""
     n = len(circle_polygon(0, 0, s.r, tol_mm)) // 2
     a = math.atan2(s.y2 - s.y1, s.x2 - s.x1)
     t = np.linspace(-math.pi / 2, math.pi / 2, n + 1) + a
@@ -310,14 +341,14 @@ def outline(fid: Fiducial, tol_mm: float | None = None) -> list[np.ndarray | Cir
         e = (fid.length_mm - s) / 2
         st = Stadium(x - e * math.cos(a), y - e * math.sin(a), x + e * math.cos(a),
                      y + e * math.sin(a), s / 2)
-        return [st] if tol_mm is None else [_stadium_polygon(st, tol_mm)]
+        return [st] if tol_mm is None else [stadium_polygon(st, tol_mm)]
     # vernier main scale: one bar per k, the index bar (k = 0) VERNIER_INDEX_MM longer
-    u, v = fid._frame()
+    u, v = fid.frame()
     loops = []
     for p in fid.bar_positions():
         depth = s + (VERNIER_INDEX_MM if abs(p) < VERNIER_STEP_MM / 2 else 0.0)
-        x0, y0, x1, y1 = _box(fid.xy, u, v, (p - VERNIER_BAR_MM / 2, p + VERNIER_BAR_MM / 2),
-                              (-depth, 0.0))
+        x0, y0, x1, y1 = local_box(fid.xy, u, v,
+                                   (p - VERNIER_BAR_MM / 2, p + VERNIER_BAR_MM / 2), (-depth, 0.0))
         loops.append(_rect(x0, y0, x1, y1))
     return loops
 
@@ -339,7 +370,7 @@ def place_fiducials(design: Design) -> list[Fiducial]:
 
     Examples
     --------
-    >>> from substrate import preset
+    >>> from substrate.model import preset
     >>> [f.id for f in place_fiducials(preset("1.0mm"))]
     ['F1', 'F2', 'F3', 'F4', 'V1x', 'V2x', 'V1y', 'V3y', 'V2y', 'V3x']
     """
@@ -441,9 +472,9 @@ def _pins(design: Design, others: list[Fiducial]) -> list[Fiducial]:
     lo, hi = 0.0, W
     for f in others:
         if f.id in ("F1", "V1x"):
-            lo = max(lo, _bbox(f.mask_extent())[2], _bbox(f.part_extent())[2])
+            lo = max(lo, extent_bbox(f.mask_extent())[2], extent_bbox(f.part_extent())[2])
         elif f.id in ("F2", "V2x"):
-            hi = min(hi, _bbox(f.mask_extent())[0], _bbox(f.part_extent())[0])
+            hi = min(hi, extent_bbox(f.mask_extent())[0], extent_bbox(f.part_extent())[0])
     edge = EDGE_CLEARANCE * d
     y = edge + d / 2
     length = d * (1 + SLOT_TRAVEL)
@@ -453,7 +484,7 @@ def _pins(design: Design, others: list[Fiducial]) -> list[Fiducial]:
     return [hole, slot]
 
 
-def _distance_to_rims(design: Design, extent: tuple[str, tuple[float, ...]]) -> float:
+def _distance_to_rims(design: Design, extent: Extent) -> float:
     """Smallest distance (mm) from a circle or rectangle to any dimple rim; inf if none."""
     c = design.lattice.centers
     if len(c) == 0:
@@ -468,13 +499,6 @@ def _distance_to_rims(design: Design, extent: tuple[str, tuple[float, ...]]) -> 
     return float(d.min() - design.cap.rim_radius_mm)
 
 
-def _bbox(extent: tuple[str, tuple[float, ...]]) -> tuple[float, float, float, float]:
-    kind, e = extent
-    if kind == "circle":
-        return (e[0] - e[2], e[1] - e[2], e[0] + e[2], e[1] + e[2])
-    return e  # type: ignore[return-value]
-
-
 def _check(design: Design, fids: list[Fiducial]) -> None:
     W, H = design.size_mm
     eps = _EPS_MM
@@ -482,7 +506,7 @@ def _check(design: Design, fids: list[Fiducial]) -> None:
     for f in fids:
         size = design.pin_diameter_mm if f.through else design.fiducial_size_mm
         part, mask = f.part_extent(), f.mask_extent()
-        x0, y0, x1, y1 = _bbox(part)
+        x0, y0, x1, y1 = extent_bbox(part)
         edge = min(x0, y0, W - x1, H - y1)
         if edge < EDGE_CLEARANCE * size - eps:
             raise _Misfit(_what(design, f), f"it must keep {EDGE_CLEARANCE:g} x its size "
@@ -493,7 +517,7 @@ def _check(design: Design, fids: list[Fiducial]) -> None:
             raise _Misfit(_what(design, f), f"it must keep {RIM_CLEARANCE:g} x its size "
                           f"({RIM_CLEARANCE * size:g} mm) from the nearest dimple rim, "
                           f"it has {rim:.3g} mm")
-        mx0, my0, mx1, my1 = _bbox(mask)
+        mx0, my0, mx1, my1 = extent_bbox(mask)
         page = min(mx0, my0, W - mx1, H - my1)
         if page < PAGE_GAP_MM - eps:
             raise _Misfit(_what(design, f), f"its mask artwork must keep {PAGE_GAP_MM:g} mm "

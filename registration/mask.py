@@ -28,13 +28,22 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from substrate.errors import DesignError, OptionError
+from substrate.model.design import Design
 from substrate.model.polarity import Polarity
 
-from .artwork import Artwork, Layer, PageTransform, Piece, rect_piece, ring_piece, text_pieces
-from .artwork import text_size as _text_size
+from .artwork import (
+    Artwork,
+    Layer,
+    PageTransform,
+    Piece,
+    rect_piece,
+    ring_piece,
+    text_pieces,
+    text_size,
+)
 from .fiducials import (
     FEATURE_GAP_MM,
     FIELD_GAP_MM,
@@ -52,15 +61,12 @@ from .fiducials import (
     VERNIER_STEP_MM,
     Fiducial,
     Stadium,
-    _bbox,
-    _box,
-    _stadium_polygon,
+    extent_bbox,
+    local_box,
     outline,
     place_fiducials,
+    stadium_polygon,
 )
-
-if TYPE_CHECKING:
-    from substrate.model.design import Design
 
 log = logging.getLogger(__name__)
 
@@ -107,14 +113,14 @@ def _mark_pieces(f: Fiducial) -> list[Piece]:
 
 def _vernier_pieces(f: Fiducial) -> tuple[list[Piece], list[Piece]]:
     """Mask bars (pitch P - step) beyond the interface, and their labels in um."""
-    u, v = f._frame()
+    u, v = f.frame()
     bars, labels = [], []
     k0 = (f.count - 1) // 2
-    for k, p in zip(range(-k0, k0 + 1), f.bar_positions(mask=True)):
+    for k, p in zip(range(-k0, k0 + 1), f.bar_positions(mask=True), strict=True):
         major = k % VERNIER_LABEL_EVERY == 0
         depth = f.size_mm + (VERNIER_INDEX_MM if major else 0.0)
-        bars.append(rect_piece(*_box(f.xy, u, v, (p - VERNIER_BAR_MM / 2, p + VERNIER_BAR_MM / 2),
-                                     (0.0, depth))))
+        bar = (p - VERNIER_BAR_MM / 2, p + VERNIER_BAR_MM / 2)
+        bars.append(rect_piece(*local_box(f.xy, u, v, bar, (0.0, depth))))
         if major:
             um = round(k * VERNIER_STEP_MM * 1e3)
             c = f.xy + p * u + v * (f.size_mm + VERNIER_INDEX_MM + VERNIER_LABEL_GAP_MM
@@ -125,8 +131,8 @@ def _vernier_pieces(f: Fiducial) -> tuple[list[Piece], list[Piece]]:
 
 
 def _stadium_ring(st: Stadium, r_out: float, r_in: float) -> Piece:
-    outer = _stadium_polygon(st._replace(r=r_out), CIRCLE_TOL_MM)
-    inner = _stadium_polygon(st._replace(r=r_in), CIRCLE_TOL_MM)[::-1]
+    outer = stadium_polygon(st._replace(r=r_out), CIRCLE_TOL_MM)
+    inner = stadium_polygon(st._replace(r=r_in), CIRCLE_TOL_MM)[::-1]
     return Piece(outer, (inner,))
 
 
@@ -181,7 +187,7 @@ def _bar_depth() -> float:
 
 def _fit_lines(lines: list[str], length: float, height: float, where: str,
                design: Design) -> float:
-    widths = [_text_size(t, 1.0)[0] for t in lines]
+    widths = [text_size(t, 1.0)[0] for t in lines]
     th = min(TEXT_MM, height / (len(lines) * TEXT_PITCH), length / max(widths))
     if th < TEXT_MIN_MM:
         raise DesignError(
@@ -198,7 +204,7 @@ def _text_block(lines: list[str], box: tuple[float, float, float, float], horizo
     pitch = th * TEXT_PITCH
     out = []
     for i, t in enumerate(lines):
-        w, _ = _text_size(t, th)
+        w, _ = text_size(t, th)
         if horizontal:
             out += text_pieces(t, th, x0 + w / 2, y1 - (i + 0.5) * pitch)
         else:
@@ -278,8 +284,8 @@ def mask_artwork(design: Design, fiducials: list[Fiducial] | None = None, *,
 
     # scale bars along the top and right edges, meeting at the upper-right corner
     def reach(ids: tuple[str, ...], axis: int, default: float) -> float:
-        ends = [max(_bbox(by_id[i].mask_extent())[axis + 2],
-                    _bbox(by_id[i].part_extent())[axis + 2]) for i in ids if i in by_id]
+        ends = [max(extent_bbox(by_id[i].mask_extent())[axis + 2],
+                    extent_bbox(by_id[i].part_extent())[axis + 2]) for i in ids if i in by_id]
         return max(ends) + FEATURE_GAP_MM if ends else default
 
     top_x0 = reach(("F3", "V3x"), 0, PAGE_GAP_MM)
@@ -402,5 +408,5 @@ def fiducials_csv(design: Design, fids: list[Fiducial], t: PageTransform,
         m = t.points(c)
         d = design.dimple_diameter_mm
         rows += [f"D{i},dimple,{d:.6f},{x:.6f},{y:.6f},{u:.6f},{v:.6f}"
-                 for i, ((x, y), (u, v)) in enumerate(zip(c.tolist(), m.tolist()))]
+                 for i, ((x, y), (u, v)) in enumerate(zip(c.tolist(), m.tolist(), strict=True))]
     return "\n".join(rows) + "\n"
