@@ -27,6 +27,7 @@ from substrate.errors import OptionError
 from substrate.model.design import parse_wxh
 
 from .artwork import Artwork, Layer, PageTransform, Piece, rect_piece, text_pieces, text_size
+from .mask import check_printer_factors
 
 __all__ = ["SHEETS", "parse_sheet", "calibration_artwork", "RULE_VERNIER_PITCH_MM"]
 
@@ -35,9 +36,8 @@ SHEETS = {"a4": (210.0, 297.0), "a3": (297.0, 420.0), "letter": (215.9, 279.4),
           "legal": (215.9, 355.6)}
 #: distance of the bars from the sheet edges (mm); printers do not print the outer 5 mm
 SHEET_MARGIN_MM = 15.0
-#: bars are a multiple of this long (mm), at least MIN_BAR_MM where the sheet allows
+#: bars are a multiple of this long (mm), as long as the sheet allows
 BAR_STEP_MM = 10
-MIN_BAR_MM = 100
 #: vernier for a steel rule with mm graduations: 21 lines at 0.95 mm read 0.05 mm
 RULE_VERNIER_PITCH_MM = 0.95
 RULE_VERNIER_LINES = 21
@@ -100,9 +100,7 @@ def _bar(length: int, origin: tuple[float, float], horizontal: bool) -> list[Pie
 def calibration_artwork(sheet_mm: tuple[float, float], *, scale_x: float = 1.0,
                         scale_y: float = 1.0) -> tuple[Artwork, dict[str, Any]]:
     """The calibration sheet (page = ``sheet_mm``), drawn ``1/scale`` about its centre."""
-    from .mask import check_mask_options
-
-    check_mask_options("up", scale_x, scale_y)
+    check_printer_factors(scale_x, scale_y)
     W, H = sheet_mm
     m = SHEET_MARGIN_MM
     vern = (RULE_VERNIER_LINES - 1) * RULE_VERNIER_PITCH_MM + LABEL_MM

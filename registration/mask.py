@@ -200,7 +200,7 @@ def _fit_lines(lines: list[str], length: float, height: float, where: str,
 def _text_block(lines: list[str], box: tuple[float, float, float, float], horizontal: bool,
                 th: float) -> list[Piece]:
     """Lines left-aligned in ``box`` (x0, y0, x1, y1); vertical text reads upwards."""
-    x0, y0, x1, y1 = box
+    x0, y0, _, y1 = box
     pitch = th * TEXT_PITCH
     out = []
     for i, t in enumerate(lines):
@@ -212,16 +212,37 @@ def _text_block(lines: list[str], box: tuple[float, float, float, float], horizo
     return out
 
 
-def check_mask_options(toner_side: str, scale_x: float, scale_y: float,
-                       lattice: str = "none") -> None:
-    """Refuse bad mask options (the message names the value and the rule)."""
-    if toner_side not in TONER_SIDES:
-        raise OptionError(f"toner-side={toner_side!r} must be one of {', '.join(TONER_SIDES)}")
+def check_printer_factors(scale_x: float, scale_y: float) -> None:
+    """Refuse printer factors that are not measured ones: not a finite number, or further
+    than ``MAX_SCALE_ERROR`` from 1.
+
+    Raises
+    ------
+    OptionError
+        Naming the option and its value, e.g. ``scale-x=1.2 must be a measured printer
+        factor within 0.95 .. 1.05``.
+
+    Examples
+    --------
+    >>> check_printer_factors(1.003, 0.997)
+    >>> check_printer_factors(1.0, float("nan"))
+    Traceback (most recent call last):
+    ...
+    substrate.errors.OptionError: scale-y=nan must be a measured printer factor within 0.95 .. 1.05
+    """
     for name, v in (("scale-x", scale_x), ("scale-y", scale_y)):
         if not (isinstance(v, (int, float)) and math.isfinite(v)
                 and abs(v - 1) <= MAX_SCALE_ERROR):
             raise OptionError(f"{name}={v!r} must be a measured printer factor within "
                               f"{1 - MAX_SCALE_ERROR:g} .. {1 + MAX_SCALE_ERROR:g}")
+
+
+def check_mask_options(toner_side: str, scale_x: float, scale_y: float,
+                       lattice: str = "none") -> None:
+    """Refuse bad mask options (the message names the value and the rule)."""
+    if toner_side not in TONER_SIDES:
+        raise OptionError(f"toner-side={toner_side!r} must be one of {', '.join(TONER_SIDES)}")
+    check_printer_factors(scale_x, scale_y)
     if lattice not in LATTICE_MODES:
         raise OptionError(f"mask-lattice={lattice!r} must be one of {', '.join(LATTICE_MODES)}")
 
@@ -248,6 +269,177 @@ class MaskOptions:
         check_mask_options(self.toner_side, self.scale_x, self.scale_y, self.lattice)
         object.__setattr__(self, "polarity", Polarity.parse(self.polarity).value)
 
+    @property
+    def mirrored(self) -> bool:
+        """True when the artwork is drawn mirrored in x (toner side down)."""
+        return self.toner_side == "down"
+
+
+def _feature_artwork(design: Design, fids: list[Fiducial]) -> Artwork:
+    """The page with its layers: the plate outline, and the windows, verniers and pin
+    outlines of ``fids``; scale bars and text are added to the empty layers later."""
+    W, H = design.size_mm
+    names = ("outline", "marks", "verniers", "pins", "scale", "text")
+    art = Artwork((W, H), [Layer(n) for n in names])
+    inner = rect_piece(BORDER_MM, BORDER_MM, W - BORDER_MM, H - BORDER_MM).outer[::-1]
+    art.layer("outline").add([Piece(rect_piece(0, 0, W, H).outer, (inner,))])
+    for f in fids:
+        if f.kind in MARK_KINDS:
+            art.layer("marks").add(_mark_pieces(f))
+        elif f.kind in VERNIER_KINDS:
+            bars, labels = _vernier_pieces(f)
+            art.layer("verniers").add(bars + labels)
+        else:
+            art.layer("pins").add(_pin_pieces(f))
+    return art
+
+
+def _reach(by_id: dict[str, Fiducial], ids: tuple[str, ...], axis: int) -> float:
+    """Where free space starts past the features ``ids`` along ``axis`` (0: x, 1: y), in mm."""
+    ends = [max(extent_bbox(by_id[i].mask_extent())[axis + 2],
+                extent_bbox(by_id[i].part_extent())[axis + 2]) for i in ids if i in by_id]
+    return max(ends) + FEATURE_GAP_MM if ends else PAGE_GAP_MM
+
+
+def _draw_scale_bars(art: Artwork, design: Design, field: tuple[float, float, float, float],
+                     top_x0: float, right_y0: float) -> dict[str, int]:
+    """Scale bars along the top edge (from ``top_x0``) and the right edge (from ``right_y0``),
+    meeting at the upper-right corner; returns the length (mm) of each bar drawn."""
+    W, H = design.size_mm
+    _, _, fx1, fy1 = field
+    lx = int(math.floor(W - BAR_EDGE_MM - top_x0))
+    ly = int(math.floor(H - BAR_EDGE_MM - right_y0))
+    bars_mm: dict[str, int] = {}
+    if min(H - fy1, W - fx1) - FIELD_GAP_MM < _bar_depth():
+        log.warning("margin too narrow for scale bars; none drawn")
+        return bars_mm
+    for key, n, horizontal, corner, line in (
+            ("x", lx, True, W - BAR_EDGE_MM, H - BAR_EDGE_MM),
+            ("y", ly, False, H - BAR_EDGE_MM, W - BAR_EDGE_MM)):
+        if n < MIN_BAR_MM:
+            log.warning("only %d mm free for the %s scale bar; none drawn", n, key)
+            continue
+        pieces, labels = _bar_pieces(n, corner, line, horizontal, -1.0)
+        art.layer("scale").add(pieces + labels)
+        bars_mm[key] = n
+    return bars_mm
+
+
+def _print_lines(design: Design, fids: list[Fiducial], opts: MaskOptions,
+                 bars_mm: dict[str, int]) -> list[str]:
+    """The print line along the top edge: design, polarity, mirror mode, printer scale and
+    how to print."""
+    relief = "recessed" if opts.polarity == "substrate" else "standing"
+    marks = [f for f in fids if f.kind in MARK_KINDS]
+    sx, sy = opts.scale_x, opts.scale_y
+    return [
+        f"{design.name} | for the {opts.polarity}"
+        + (f": {marks[0].kind} marks {relief}" if marks else "")
+        + f" | {design.dimple_count} dimples of {design.dimple_diameter_mm:g} mm, pitch "
+        f"{design.pitch_mm:g} mm",
+        f"TONER SIDE {opts.toner_side.upper()}: artwork "
+        f"{'MIRRORED' if opts.mirrored else 'not mirrored'}"
+        f" | printer scale x {sx:.4f} y {sy:.4f}"
+        + (" compensated" if (sx, sy) != (1.0, 1.0) else ""),
+        "PRINT AT 100 % / ACTUAL SIZE (no fit to page)"
+        + (" | bars " + " x ".join(f"{v} mm" for v in bars_mm.values()) if bars_mm else ""),
+    ]
+
+
+def _readouts(by_id: dict[str, Fiducial], scale_x: float,
+              scale_y: float) -> tuple[dict[str, str], list[str]]:
+    """How to read rotation and scale off the six verniers: the formulas for the manifest
+    and the read-out lines along the right edge (both empty without the verniers)."""
+    if not all(i in by_id for i in ("V1x", "V2x", "V3x", "V1y", "V2y", "V3y")):
+        return {}, []
+    bx = by_id["V2y"].x_mm - by_id["V1y"].x_mm
+    by = by_id["V3x"].y_mm - by_id["V1x"].y_mm
+    sx_b = (by_id["V2x"].x_mm - by_id["V1x"].x_mm) * 1e3
+    sy_b = (by_id["V3y"].y_mm - by_id["V1y"].y_mm) * 1e3
+    readouts = {
+        "vernier": f"reading at the coinciding bar = mask - part (um) along +x (Vnx) or +y "
+                   f"(Vny), {VERNIER_STEP_MM * 1e3:g} um per bar",
+        "rotation_mrad_ccw": f"(V2y - V1y) / {bx:.2f} = (V1x - V3x) / {by:.2f}",
+        "scale_x": f"{scale_x:.5f} * (1 + (V2x - V1x) / {sx_b:.0f})",
+        "scale_y": f"{scale_y:.5f} * (1 + (V3y - V1y) / {sy_b:.0f})",
+    }
+    right = [
+        f"VERNIERS: mask - part (um) along +x / +y, {VERNIER_STEP_MM * 1e3:g} um per bar",
+        f"ROTATION (mrad, ccw) = (V2y - V1y) / {bx:.2f} = (V1x - V3x) / {by:.2f}",
+        f"PRINTER SCALE x = {scale_x:.4f} (1 + (V2x - V1x) / {sx_b:.0f}), "
+        f"y = {scale_y:.4f} (1 + (V3y - V1y) / {sy_b:.0f})",
+    ]
+    return readouts, right
+
+
+def _draw_text(art: Artwork, design: Design, field: tuple[float, float, float, float],
+               top: list[str], right: list[str], top_x0: float, right_y0: float) -> float:
+    """The print line between the field and the top scale bar (from ``top_x0``) and the
+    read-outs up the right edge (from ``right_y0``); returns the print line's cap height."""
+    W, H = design.size_mm
+    _, _, fx1, fy1 = field
+    depth = _bar_depth()
+    top_box = (top_x0, fy1 + FIELD_GAP_MM, W - depth - FEATURE_GAP_MM, H - depth - FEATURE_GAP_MM)
+    th = _fit_lines(top, top_box[2] - top_box[0], top_box[3] - top_box[1], "top", design)
+    art.layer("text").add(_text_block(top, top_box, True, th))
+    if right:
+        right_box = (fx1 + FIELD_GAP_MM, right_y0, W - depth - FEATURE_GAP_MM,
+                     top_box[1] - FEATURE_GAP_MM)
+        th_r = _fit_lines(right, right_box[3] - right_box[1], right_box[2] - right_box[0],
+                          "right", design)
+        art.layer("text").add(_text_block(right, right_box, False, th_r))
+    return th
+
+
+def _lattice_layer(design: Design, lattice: str) -> Layer:
+    """A dot at each dimple centre (``"dots"``) or each rim circle (``"rims"``)."""
+    lay = Layer("lattice")
+    c = design.lattice.centers
+    if lattice == "dots":
+        r = design.dimple_diameter_mm * LATTICE_DOT / 2
+        lay.dots, lay.dot_r = c.copy(), (r, r)
+    else:
+        r = design.cap.rim_radius_mm
+        lay.rings, lay.ring_r, lay.ring_w = c.copy(), (r, r), LINE_MM / 2
+    return lay
+
+
+def _page_transform(design: Design, opts: MaskOptions) -> PageTransform:
+    """Part coordinates -> page coordinates: the toner mirror, the printer factors and, on a
+    master, its mirrored frame (x -> W - x; see the manifest's 'frames'), so a mask laid on
+    the master mirrors once more."""
+    frame_mirror = opts.polarity == "master"
+    return PageTransform(design.size_mm, mirror=opts.mirrored != frame_mirror,
+                         scale_x=opts.scale_x, scale_y=opts.scale_y)
+
+
+def _mask_info(design: Design, opts: MaskOptions, t: PageTransform, bars_mm: dict[str, int],
+               readouts: dict[str, str], th: float) -> dict[str, Any]:
+    """The JSON-ready facts of :func:`mask_artwork`."""
+    W, H = design.size_mm
+    mirrored = opts.mirrored
+    on_master = opts.polarity == "master"
+    return {
+        "page_mm": [W, H],
+        "page": "the plate: a film cut along the printed outline lies on the part edge to edge",
+        "toner_side": opts.toner_side,
+        "mirrored": mirrored,
+        "mirror": ("x -> W - x about the sheet centre (toner side down: the film is turned over "
+                   "onto the part)" if mirrored else "none (toner side up)"),
+        "printer_scale": {"x": opts.scale_x, "y": opts.scale_y},
+        "artwork_factor": {"x": t.ax, "y": t.ay},
+        "mask_coordinates": "mm from the lower-left page corner, x right, y up, after mirror "
+                            "and scale: mask = (ax x + bx, ay y + by)",
+        "transform": {"ax": t.ax, "bx": t.bx, "ay": t.ay, "by": t.by},
+        "polarity": opts.polarity,
+        "part_frame": ("the master's mirrored frame (x -> W - x), composed with the toner mirror"
+                       if on_master else "part coordinates (the substrate, face up)"),
+        "scale_bars_mm": bars_mm,
+        "readouts": readouts,
+        "lattice_layer": opts.lattice,
+        "text_height_mm": th,
+    }
+
 
 def mask_artwork(design: Design, fiducials: list[Fiducial] | None = None, *,
                  toner_side: str = "down", scale_x: float = 1.0, scale_y: float = 1.0,
@@ -264,136 +456,26 @@ def mask_artwork(design: Design, fiducials: list[Fiducial] | None = None, *,
     info
         JSON-ready facts: page, mirror mode, factors, bar lengths, read-out formulas.
     """
-    check_mask_options(toner_side, scale_x, scale_y, lattice)
-    polarity = Polarity.parse(polarity).value
+    opts = MaskOptions(toner_side=toner_side, scale_x=scale_x, scale_y=scale_y,
+                       polarity=polarity, lattice=lattice)
     fids = place_fiducials(design) if fiducials is None else fiducials
-    W, H = design.size_mm
-    names = ("outline", "marks", "verniers", "pins", "scale", "text")
-    art = Artwork((W, H), [Layer(n) for n in names])
-    inner = rect_piece(BORDER_MM, BORDER_MM, W - BORDER_MM, H - BORDER_MM).outer[::-1]
-    art.layer("outline").add([Piece(rect_piece(0, 0, W, H).outer, (inner,))])
     by_id = {f.id: f for f in fids}
-    for f in fids:
-        if f.kind in MARK_KINDS:
-            art.layer("marks").add(_mark_pieces(f))
-        elif f.kind in VERNIER_KINDS:
-            bars, labels = _vernier_pieces(f)
-            art.layer("verniers").add(bars + labels)
-        else:
-            art.layer("pins").add(_pin_pieces(f))
-
-    # scale bars along the top and right edges, meeting at the upper-right corner
-    def reach(ids: tuple[str, ...], axis: int, default: float) -> float:
-        ends = [max(extent_bbox(by_id[i].mask_extent())[axis + 2],
-                    extent_bbox(by_id[i].part_extent())[axis + 2]) for i in ids if i in by_id]
-        return max(ends) + FEATURE_GAP_MM if ends else default
-
-    top_x0 = reach(("F3", "V3x"), 0, PAGE_GAP_MM)
-    right_y0 = reach(("F2", "V2y"), 1, PAGE_GAP_MM)
-    depth = _bar_depth()
-    fx0, fy0, fx1, fy1 = _field_box(design)
-    lx = int(math.floor(W - BAR_EDGE_MM - top_x0))
-    ly = int(math.floor(H - BAR_EDGE_MM - right_y0))
-    bars_mm: dict[str, int] = {}
-    if min(H - fy1, W - fx1) - FIELD_GAP_MM < depth:
-        log.warning("margin too narrow for scale bars; none drawn")
-    else:
-        for key, n, horizontal, corner, line in (
-                ("x", lx, True, W - BAR_EDGE_MM, H - BAR_EDGE_MM),
-                ("y", ly, False, H - BAR_EDGE_MM, W - BAR_EDGE_MM)):
-            if n < MIN_BAR_MM:
-                log.warning("only %d mm free for the %s scale bar; none drawn", n, key)
-                continue
-            pieces, labels = _bar_pieces(n, corner, line, horizontal, -1.0)
-            art.layer("scale").add(pieces + labels)
-            bars_mm[key] = n
-
-    # print line (top edge) and read-outs (right edge)
-    mirrored = toner_side == "down"
-    relief = "recessed" if polarity == "substrate" else "standing"
-    marks = [f for f in fids if f.kind in MARK_KINDS]
-    top = [
-        f"{design.name} | for the {polarity}"
-        + (f": {marks[0].kind} marks {relief}" if marks else "")
-        + f" | {design.dimple_count} dimples of {design.dimple_diameter_mm:g} mm, pitch "
-        f"{design.pitch_mm:g} mm",
-        f"TONER SIDE {toner_side.upper()}: artwork {'MIRRORED' if mirrored else 'not mirrored'}"
-        f" | printer scale x {scale_x:.4f} y {scale_y:.4f}"
-        + (" compensated" if (scale_x, scale_y) != (1.0, 1.0) else ""),
-        "PRINT AT 100 % / ACTUAL SIZE (no fit to page)"
-        + (" | bars " + " x ".join(f"{v} mm" for v in bars_mm.values()) if bars_mm else ""),
-    ]
-    readouts: dict[str, str] = {}
-    right: list[str] = []
-    if all(i in by_id for i in ("V1x", "V2x", "V3x", "V1y", "V2y", "V3y")):
-        bx = by_id["V2y"].x_mm - by_id["V1y"].x_mm
-        by = by_id["V3x"].y_mm - by_id["V1x"].y_mm
-        sx_b = (by_id["V2x"].x_mm - by_id["V1x"].x_mm) * 1e3
-        sy_b = (by_id["V3y"].y_mm - by_id["V1y"].y_mm) * 1e3
-        readouts = {
-            "vernier": f"reading at the coinciding bar = mask - part (um) along +x (Vnx) or +y "
-                       f"(Vny), {VERNIER_STEP_MM * 1e3:g} um per bar",
-            "rotation_mrad_ccw": f"(V2y - V1y) / {bx:.2f} = (V1x - V3x) / {by:.2f}",
-            "scale_x": f"{scale_x:.5f} * (1 + (V2x - V1x) / {sx_b:.0f})",
-            "scale_y": f"{scale_y:.5f} * (1 + (V3y - V1y) / {sy_b:.0f})",
-        }
-        right = [
-            f"VERNIERS: mask - part (um) along +x / +y, {VERNIER_STEP_MM * 1e3:g} um per bar",
-            f"ROTATION (mrad, ccw) = (V2y - V1y) / {bx:.2f} = (V1x - V3x) / {by:.2f}",
-            f"PRINTER SCALE x = {scale_x:.4f} (1 + (V2x - V1x) / {sx_b:.0f}), "
-            f"y = {scale_y:.4f} (1 + (V3y - V1y) / {sy_b:.0f})",
-        ]
-    top_box = (top_x0, fy1 + FIELD_GAP_MM, W - depth - FEATURE_GAP_MM, H - depth - FEATURE_GAP_MM)
-    th = _fit_lines(top, top_box[2] - top_box[0], top_box[3] - top_box[1], "top", design)
-    art.layer("text").add(_text_block(top, top_box, True, th))
-    if right:
-        right_box = (fx1 + FIELD_GAP_MM, right_y0, W - depth - FEATURE_GAP_MM,
-                     top_box[1] - FEATURE_GAP_MM)
-        th_r = _fit_lines(right, right_box[3] - right_box[1], right_box[2] - right_box[0],
-                          "right", design)
-        art.layer("text").add(_text_block(right, right_box, False, th_r))
-
+    field = _field_box(design)
+    top_x0 = _reach(by_id, ("F3", "V3x"), 0)
+    right_y0 = _reach(by_id, ("F2", "V2y"), 1)
+    art = _feature_artwork(design, fids)
+    bars_mm = _draw_scale_bars(art, design, field, top_x0, right_y0)
+    top = _print_lines(design, fids, opts, bars_mm)
+    readouts, right = _readouts(by_id, scale_x, scale_y)
+    th = _draw_text(art, design, field, top, right, top_x0, right_y0)
     if lattice != "none":
-        lay = Layer("lattice")
-        c = design.lattice.centers
-        if lattice == "dots":
-            r = design.dimple_diameter_mm * LATTICE_DOT / 2
-            lay.dots, lay.dot_r = c.copy(), (r, r)
-        else:
-            r = design.cap.rim_radius_mm
-            lay.rings, lay.ring_r, lay.ring_w = c.copy(), (r, r), LINE_MM / 2
-        art.layers.append(lay)
-
-    # the master lies in its mirrored frame (x -> W - x; see the manifest's 'frames'), so a
-    # mask laid on the master mirrors once more
-    frame_mirror = polarity == "master"
-    t = PageTransform((W, H), mirror=mirrored != frame_mirror, scale_x=scale_x, scale_y=scale_y)
-    meta = {"design": design.name, "polarity": polarity, "toner_side": toner_side,
-            "mirrored": mirrored, "scale_x": scale_x, "scale_y": scale_y,
-            "print": "100 % / actual size"}
+        art.layers.append(_lattice_layer(design, lattice))
+    t = _page_transform(design, opts)
     art.title = f"{design.name} mask registration artwork ({toner_side} toner side)"
-    art.meta = {"subject": "; ".join(top), **meta}
-    info = {
-        "page_mm": [W, H],
-        "page": "the plate: a film cut along the printed outline lies on the part edge to edge",
-        "toner_side": toner_side,
-        "mirrored": mirrored,
-        "mirror": ("x -> W - x about the sheet centre (toner side down: the film is turned over "
-                   "onto the part)" if mirrored else "none (toner side up)"),
-        "printer_scale": {"x": scale_x, "y": scale_y},
-        "artwork_factor": {"x": t.ax, "y": t.ay},
-        "mask_coordinates": "mm from the lower-left page corner, x right, y up, after mirror "
-                            "and scale: mask = (ax x + bx, ay y + by)",
-        "transform": {"ax": t.ax, "bx": t.bx, "ay": t.ay, "by": t.by},
-        "polarity": polarity,
-        "part_frame": ("the master's mirrored frame (x -> W - x), composed with the toner mirror"
-                       if frame_mirror else "part coordinates (the substrate, face up)"),
-        "scale_bars_mm": bars_mm,
-        "readouts": readouts,
-        "lattice_layer": lattice,
-        "text_height_mm": th,
-    }
-    return art.transformed(t), t, info
+    art.meta = {"subject": "; ".join(top), "design": design.name, "polarity": opts.polarity,
+                "toner_side": toner_side, "mirrored": opts.mirrored, "scale_x": scale_x,
+                "scale_y": scale_y, "print": "100 % / actual size"}
+    return art.transformed(t), t, _mask_info(design, opts, t, bars_mm, readouts, th)
 
 
 def fiducials_csv(design: Design, fids: list[Fiducial], t: PageTransform,
