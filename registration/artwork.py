@@ -23,7 +23,8 @@ from __future__ import annotations
 
 import io
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
@@ -32,6 +33,8 @@ from typing import Any
 import numpy as np
 
 from substrate.io import atomic_write_bytes, atomic_write_text
+
+from .fiducials import circle_polygon
 
 __all__ = ["Piece", "Layer", "Artwork", "PageTransform", "text_pieces", "text_size",
            "rect_piece", "ring_piece", "write_pdf", "write_svg", "write_dxf", "write_gds",
@@ -166,10 +169,6 @@ def _signed_area(p: np.ndarray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
-def _ccw(p: np.ndarray, ccw: bool = True) -> np.ndarray:
-    return p if (_signed_area(p) > 0) == ccw else p[::-1]
-
-
 def rect_piece(x0: float, y0: float, x1: float, y1: float) -> Piece:
     x0, x1 = sorted((x0, x1))
     y0, y1 = sorted((y0, y1))
@@ -178,8 +177,6 @@ def rect_piece(x0: float, y0: float, x1: float, y1: float) -> Piece:
 
 def ring_piece(cx: float, cy: float, r_out: float, r_in: float, tol_mm: float) -> Piece:
     """An annulus (circles as polygons within ``tol_mm``)."""
-    from .fiducials import circle_polygon
-
     return Piece(circle_polygon(cx, cy, r_out, tol_mm),
                  (circle_polygon(cx, cy, r_in, tol_mm)[::-1],) if r_in > 0 else ())
 
@@ -364,17 +361,25 @@ def write_svg(art: Artwork, path: str | Path) -> Path:
     return atomic_write_text(path, "\n".join(out) + "\n")
 
 
+@contextmanager
+def _ezdxf_fixed_meta() -> Iterator[None]:
+    """While active, ezdxf writes no clock and no random GUID, so a drawing repeats its bytes."""
+    import ezdxf
+
+    old = ezdxf.options.write_fixed_meta_data_for_testing
+    ezdxf.options.write_fixed_meta_data_for_testing = True
+    try:
+        yield
+    finally:
+        ezdxf.options.write_fixed_meta_data_for_testing = old
+
+
 def write_dxf(art: Artwork, path: str | Path) -> Path:
     """DXF R2010, millimetres ($INSUNITS = 4); solid hatches with their outlines."""
     import ezdxf
 
-    old = ezdxf.options.write_fixed_meta_data_for_testing
-    # before new(): ezdxf stamps its "created by ... @ time" line there; no clock or GUID in the file
-    ezdxf.options.write_fixed_meta_data_for_testing = True
-    try:
+    with _ezdxf_fixed_meta():  # new() stamps its "created by ... @ time" line
         doc = ezdxf.new("R2010", setup=False)
-    finally:
-        ezdxf.options.write_fixed_meta_data_for_testing = old
     doc.header["$INSUNITS"] = 4
     doc.header["$MEASUREMENT"] = 1
     doc.header["$LUNITS"] = 2
@@ -405,12 +410,8 @@ def write_dxf(art: Artwork, path: str | Path) -> Path:
     doc.classes.add_required_classes(doc.dxfversion)
     doc.classes.classes = type(doc.classes.classes)(sorted(doc.classes.classes.items()))
     buf = io.StringIO()
-    old = ezdxf.options.write_fixed_meta_data_for_testing
-    ezdxf.options.write_fixed_meta_data_for_testing = True  # no clock or random GUID in the file
-    try:
+    with _ezdxf_fixed_meta():
         doc.write(buf)
-    finally:
-        ezdxf.options.write_fixed_meta_data_for_testing = old
     text = buf.getvalue()
     if bulk:
         start = text.index("\n  2\nENTITIES\n")
@@ -433,7 +434,8 @@ def _dxf_circles(centres: np.ndarray, r: tuple[float, float], layer: str, handle
                 f" 40\n{min(rx, ry) / max(rx, ry)!r}\n 41\n0.0\n 42\n{2 * math.pi!r}\n")
         body = (head.replace("{kind}", "ELLIPSE")
                 + "100\nAcDbEllipse\n 10\n{x!r}\n 20\n{y!r}\n" + tail)
-    return "".join(body.format(h=h, x=x, y=y) for h, (x, y) in zip(handles, centres.tolist()))
+    rows = zip(handles, centres.tolist(), strict=True)
+    return "".join(body.format(h=h, x=x, y=y) for h, (x, y) in rows)
 
 
 def write_gds(art: Artwork, path: str | Path, cell_name: str = "MASK") -> Path:
