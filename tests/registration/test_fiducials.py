@@ -32,7 +32,7 @@ def _area(p):
 def _edge_samples(loop, step=0.01):
     """Points along every edge of a closed polygon, at most ``step`` apart."""
     out = []
-    for a, b in zip(loop, np.roll(loop, -1, axis=0)):
+    for a, b in zip(loop, np.roll(loop, -1, axis=0), strict=True):
         n = max(2, int(math.ceil(np.linalg.norm(b - a) / step)) + 1)
         out.append(a + np.linspace(0, 1, n)[:, None] * (b - a))
     return np.concatenate(out)
@@ -79,7 +79,7 @@ def test_presets_place_an_l_of_marks_in_the_corners(name, kind):
     for f, (cx, cy) in ((f1, (0, 0)), (f2, (W, 0)), (f3, (0, H))):
         assert abs(f.x_mm - cx) <= 1.5 * s + 0.1 + 1e-9 and abs(f.y_mm - cy) <= 1.5 * s + 0.1 + 1e-9
     _assert_clearances(d, fids)
-    # ids unique; the manifest entry has the issue's keys
+    # ids unique; the manifest entry has the required keys
     assert len({f.id for f in fids}) == len(fids)
     for f in fids:
         e = f.to_dict()
@@ -240,4 +240,4 @@ def test_vernier_main_scale_on_the_part():
     # bars end on the interface line (y_mm), on the edge side of it
     assert all(b[:, 1].max() == pytest.approx(v.y_mm) for b in bars)
     assert v.to_dict()["step_um"] == pytest.approx(VERNIER_STEP_MM * 1e3)
-    assert VERNIER_STEP_MM <= 0.005  # the issue: read the offset to 5 um or better
+    assert VERNIER_STEP_MM <= 0.005  # the offset reads to 5 um or better
