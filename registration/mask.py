@@ -230,9 +230,9 @@ def check_printer_factors(scale_x: float, scale_y: float) -> None:
     ...
     substrate.errors.OptionError: scale-y=nan must be a measured printer factor within 0.95 .. 1.05
     """
+    lo, hi = 1 - MAX_SCALE_ERROR, 1 + MAX_SCALE_ERROR  # the bounds as printed, both allowed
     for name, v in (("scale-x", scale_x), ("scale-y", scale_y)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v)
-                and abs(v - 1) <= MAX_SCALE_ERROR):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
             raise OptionError(f"{name}={v!r} must be a measured printer factor within "
                               f"{1 - MAX_SCALE_ERROR:g} .. {1 + MAX_SCALE_ERROR:g}")
 

@@ -136,7 +136,8 @@ def test_bad_options_are_refused(tmp_path):
                                     options=BuildOptions(mask=MaskOptions(**opts))))
 
 
-@pytest.mark.parametrize("sx,sy", [(1.0, 1.0), (0.96, 1.04), (1.003, 0.997), (1, 1)])
+@pytest.mark.parametrize("sx,sy", [(1.0, 1.0), (0.96, 1.04), (1.003, 0.997), (1, 1),
+                                   (0.95, 1.05)])
 def test_printer_factors_in_range_pass(sx, sy):
     check_printer_factors(sx, sy)
 
@@ -146,6 +147,7 @@ def test_printer_factors_in_range_pass(sx, sy):
     (1.0, 1.2, "scale-y=1.2 must be a measured printer factor within 0.95 .. 1.05"),
     (float("nan"), 1.0, "scale-x=nan must be a measured printer factor within 0.95 .. 1.05"),
     (1.0, float("nan"), "scale-y=nan must be a measured printer factor within 0.95 .. 1.05"),
+    (0.9499, 1.0, "scale-x=0.9499 must be a measured printer factor within 0.95 .. 1.05"),
 ])
 def test_printer_factors_out_of_range_are_refused_naming_the_value(sx, sy, needle):
     with pytest.raises(OptionError) as ei:
