@@ -1,13 +1,13 @@
 """STEP (ISO 10303-21, AP214 AUTOMOTIVE_DESIGN) of the master or the substrate, written directly.
 
-Why not OCC's STEP writer: it costs 0.8 to 1.2 ms per cap on this machine (see
-``shared/CAD-NOTES.md``), a minute for an A4 sheet, and it has to be fed a B-rep that OCC
-must first assemble. The part is a plate plus N identical caps whose topology is known
-exactly (:mod:`substrate.export.topology`), so the entities are written from the lattice
-with numpy and string formatting: one MANIFOLD_SOLID_BREP whose CLOSED_SHELL holds one
+Why not OCC's STEP writer: it costs about 1 ms per cap (0.8 to 1.2 ms measured on a 2-core
+machine), a minute for an A4 sheet, and it has to be fed a B-rep that OCC must first
+assemble. The part is a plate plus N identical caps whose topology is known exactly
+(:mod:`substrate.export.topology`), so the entities are written from the lattice with numpy
+and string formatting: one MANIFOLD_SOLID_BREP whose CLOSED_SHELL holds one
 SPHERICAL_SURFACE face per cap, the planar land and border faces and the plate's sides and
 bottom; every edge is shared by exactly two faces. The output is checked by reading it
-back with OCC (STEPControl_Reader, BRepCheck_Analyzer, volume) in ``tests/test_cad.py``.
+back with OCC (STEPControl_Reader, BRepCheck_Analyzer, volume) in ``tests/export/test_step.py``.
 
 The file is deterministic: a fixed time stamp, entity numbers in a fixed order.
 """
@@ -15,6 +15,7 @@ The file is deterministic: a fixed time stamp, entity numbers in a fixed order.
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,7 @@ from ..io import atomic_open
 from ..model.design import Design
 from ..model.polarity import Polarity
 from ..version import __version__
-from .features import features_for, mirrored
+from .features import Feature, Line, features_for, mirrored
 from .topology import Topology, topology
 
 log = logging.getLogger(__name__)
@@ -31,6 +32,8 @@ log = logging.getLogger(__name__)
 __all__ = ["write_step", "step_text_blocks"]
 
 _STAMP = "2000-01-01T00:00:00"  # fixed: the same design must give the same bytes
+#: entity lines per yielded block of text
+_BLOCK_LINES = 200_000
 
 
 def _f(values) -> list[str]:
@@ -41,6 +44,10 @@ def _f(values) -> list[str]:
 def _pts(xyz: np.ndarray) -> list[str]:
     s = _f(xyz)
     return [f"({s[3 * i]},{s[3 * i + 1]},{s[3 * i + 2]})" for i in range(len(xyz))]
+
+
+def _pt(x: float, y: float, z: float) -> str:
+    return _pts(np.array([[x, y, z]]))[0]
 
 
 def _refs(ids) -> str:
@@ -76,242 +83,289 @@ class _Writer:
         self.next += len(bodies)
         return np.arange(i0, self.next)
 
+    def points(self, xyz: np.ndarray) -> np.ndarray:
+        """CARTESIAN_POINTs of the rows of ``xyz``; returns their ids."""
+        return self.block([f"CARTESIAN_POINT('',{p})" for p in _pts(xyz)])
 
-def _feature_entities(W: _Writer, f, t: float, polarity: str, dirs: dict) -> tuple[int, int | None, list[int]]:
+    def vertices(self, point_ids) -> np.ndarray:
+        return self.block([f"VERTEX_POINT('',#{i})" for i in point_ids])
+
+    def face(self, loop: int, surface: int, same_sense: str = ".T.") -> int:
+        """An ADVANCED_FACE bounded by one outer loop."""
+        fb = self.add(f"FACE_OUTER_BOUND('',#{loop},.T.)")
+        return self.add(f"ADVANCED_FACE('',(#{fb}),#{surface},{same_sense})")
+
+
+@dataclass(frozen=True)
+class _Axes:
+    """Entity ids of the shared DIRECTIONs +z, +x and -z."""
+
+    z: int
+    x: int
+    mz: int
+
+
+def _column(xy: np.ndarray, z: float) -> np.ndarray:
+    """(N, 3) points: plan positions ``xy`` at height ``z``."""
+    return np.column_stack([xy, np.full(len(xy), z)])
+
+
+# -- fiducial marks and pin holes -----------------------------------------------------------
+def _feature_outline_edges(W: _Writer, pieces, z: float, pp, vv, ax: _Axes) -> list[int]:
+    """The EDGE_CURVEs of a feature's outline at height ``z`` (points pp, vertices vv)."""
+    m = len(pieces)
+    out = []
+    for j, pc in enumerate(pieces):
+        if isinstance(pc, Line):
+            d = np.subtract(pc.p1, pc.p0)
+            a, b = _f(d / np.hypot(*d))
+            di = W.add(f"DIRECTION('',({a},{b},0.))")
+            vec = W.add(f"VECTOR('',#{di},1.)")
+            ln = W.add(f"LINE('',#{pp[j]},#{vec})")
+        else:
+            c = W.add(f"CARTESIAN_POINT('',{_pt(pc.c[0], pc.c[1], z)})")
+            pl = W.add(f"AXIS2_PLACEMENT_3D('',#{c},#{ax.z},#{ax.x})")
+            ln = W.add(f"CIRCLE('',#{pl},{_f([pc.r])[0]})")
+        out.append(W.add(f"EDGE_CURVE('',#{vv[j]},#{vv[(j + 1) % m]},#{ln},.T.)"))
+    return out
+
+
+def _feature_wall_surface(W: _Writer, pc, p_start: int, z0: float, ax: _Axes) -> int:
+    """The PLANE (line piece, through its start point) or CYLINDRICAL_SURFACE (arc piece)
+    of one wall of a feature."""
+    if isinstance(pc, Line):
+        d = np.subtract(pc.p1, pc.p0)
+        d = d / np.hypot(*d)
+        nx, ny = _f([d[1], -d[0]])
+        ddx, ddy = _f(d)
+        n_id = W.add(f"DIRECTION('',({nx},{ny},0.))")
+        r_id = W.add(f"DIRECTION('',({ddx},{ddy},0.))")
+        pl = W.add(f"AXIS2_PLACEMENT_3D('',#{p_start},#{n_id},#{r_id})")
+        return W.add(f"PLANE('',#{pl})")
+    am = 0.5 * (pc.a0 + pc.a1) + np.pi  # seam opposite the arc
+    rx, ry = _f([np.cos(am), np.sin(am)])
+    r_id = W.add(f"DIRECTION('',({rx},{ry},0.))")
+    c = W.add(f"CARTESIAN_POINT('',{_pt(pc.c[0], pc.c[1], z0)})")
+    pl = W.add(f"AXIS2_PLACEMENT_3D('',#{c},#{ax.z},#{r_id})")
+    return W.add(f"CYLINDRICAL_SURFACE('',#{pl},{_f([pc.r])[0]})")
+
+
+def _feature_entities(W: _Writer, f: Feature, t: float, polarity: str, ax: _Axes
+                      ) -> tuple[int, int | None, list[int]]:
     """Entities of one extrusion feature; returns (border loop, bottom loop or None, faces)."""
-    from .features import Line
-
     z0, z1 = t, f.z1(t, polarity)
     pieces = f.pieces
     m = len(pieces)
     starts = np.array([p.start for p in pieces], float)
-    p0 = W.block([f"CARTESIAN_POINT('',{q})" for q in _pts(np.column_stack([starts, np.full(m, z0)]))])
-    p1 = W.block([f"CARTESIAN_POINT('',{q})" for q in _pts(np.column_stack([starts, np.full(m, z1)]))])
-    v0 = W.block([f"VERTEX_POINT('',#{i})" for i in p0])
-    v1 = W.block([f"VERTEX_POINT('',#{i})" for i in p1])
-    dz, dx = dirs["z"], dirs["x"]
-
-    def piece_edges(z: float, pp, vv) -> list[int]:
-        out = []
-        for j, pc in enumerate(pieces):
-            jn = (j + 1) % m
-            if isinstance(pc, Line):
-                d = np.subtract(pc.p1, pc.p0)
-                d = d / np.hypot(*d)
-                a, b = _f(d)
-                di = W.add(f"DIRECTION('',({a},{b},0.))")
-                vec = W.add(f"VECTOR('',#{di},1.)")
-                ln = W.add(f"LINE('',#{pp[j]},#{vec})")
-            else:
-                c = W.add(f"CARTESIAN_POINT('',{_pts(np.array([[pc.c[0], pc.c[1], z]]))[0]})")
-                ax = W.add(f"AXIS2_PLACEMENT_3D('',#{c},#{dz},#{dx})")
-                ln = W.add(f"CIRCLE('',#{ax},{_f([pc.r])[0]})")
-            out.append(W.add(f"EDGE_CURVE('',#{vv[j]},#{vv[jn]},#{ln},.T.)"))
-        return out
-
-    e0 = piece_edges(z0, p0, v0)
-    e1 = piece_edges(z1, p1, v1)
-    vvec = W.add(f"VECTOR('',#{dz if z1 > z0 else dirs['-z']},1.)")
+    p0 = W.points(_column(starts, z0))
+    p1 = W.points(_column(starts, z1))
+    v0 = W.vertices(p0)
+    v1 = W.vertices(p1)
+    e0 = _feature_outline_edges(W, pieces, z0, p0, v0, ax)
+    e1 = _feature_outline_edges(W, pieces, z1, p1, v1, ax)
+    vvec = W.add(f"VECTOR('',#{ax.z if z1 > z0 else ax.mz},1.)")
     ve = []
     for j in range(m):
         ln = W.add(f"LINE('',#{p0[j]},#{vvec})")
         ve.append(W.add(f"EDGE_CURVE('',#{v0[j]},#{v1[j]},#{ln},.T.)"))
     same = ".T." if z1 > z0 else ".F."  # a boss faces out of its outline, a recess or hole in
-
-    loop = W.loop
     faces = []
     for j, pc in enumerate(pieces):
-        if isinstance(pc, Line):
-            d = np.subtract(pc.p1, pc.p0)
-            d = d / np.hypot(*d)
-            nx, ny = _f([d[1], -d[0]])
-            ddx, ddy = _f(d)
-            n_id = W.add(f"DIRECTION('',({nx},{ny},0.))")
-            r_id = W.add(f"DIRECTION('',({ddx},{ddy},0.))")
-            ax = W.add(f"AXIS2_PLACEMENT_3D('',#{p0[j]},#{n_id},#{r_id})")
-            surf = W.add(f"PLANE('',#{ax})")
-        else:
-            am = 0.5 * (pc.a0 + pc.a1) + np.pi  # seam opposite the arc
-            rx, ry = _f([np.cos(am), np.sin(am)])
-            r_id = W.add(f"DIRECTION('',({rx},{ry},0.))")
-            c = W.add(f"CARTESIAN_POINT('',{_pts(np.array([[pc.c[0], pc.c[1], z0]]))[0]})")
-            ax = W.add(f"AXIS2_PLACEMENT_3D('',#{c},#{dz},#{r_id})")
-            surf = W.add(f"CYLINDRICAL_SURFACE('',#{ax},{_f([pc.r])[0]})")
-        lp = loop([(e0[j], True), (ve[(j + 1) % m], True), (e1[j], False), (ve[j], False)])
-        fb = W.add(f"FACE_OUTER_BOUND('',#{lp},.T.)")
-        faces.append(W.add(f"ADVANCED_FACE('',(#{fb}),#{surf},{same})"))
-    border_loop = loop([(e0[j], False) for j in reversed(range(m))])
+        surf = _feature_wall_surface(W, pc, p0[j], z0, ax)
+        lp = W.loop([(e0[j], True), (ve[(j + 1) % m], True), (e1[j], False), (ve[j], False)])
+        faces.append(W.face(lp, surf, same))
+    border_loop = W.loop([(e0[j], False) for j in reversed(range(m))])
     if f.kind == "hole":
-        return border_loop, loop([(e1[j], True) for j in range(m)]), faces
+        return border_loop, W.loop([(e1[j], True) for j in range(m)]), faces
     o = W.add(f"CARTESIAN_POINT('',(0.,0.,{_f([z1])[0]}))")
-    ax = W.add(f"AXIS2_PLACEMENT_3D('',#{o},#{dz},#{dx})")
-    pl = W.add(f"PLANE('',#{ax})")
-    lp = loop([(e1[j], True) for j in range(m)])
-    fb = W.add(f"FACE_OUTER_BOUND('',#{lp},.T.)")
-    faces.append(W.add(f"ADVANCED_FACE('',(#{fb}),#{pl},.T.)"))
+    pl = W.add(f"AXIS2_PLACEMENT_3D('',#{o},#{ax.z},#{ax.x})")
+    plane = W.add(f"PLANE('',#{pl})")
+    faces.append(W.face(W.loop([(e1[j], True) for j in range(m)]), plane))
     return border_loop, None, faces
 
 
-def step_text_blocks(design: Design, polarity: str, topo: Topology | None = None,
-                     features: list | None = None):
-    """Yield the text of the STEP file in pieces (header, data blocks, trailer)."""
-    polarity = Polarity.parse(polarity).value
-    mirror = polarity == "master"  # a cast mirrors: see substrate.surface.to_part_frame
-    topo = topo or topology(design, mirror=mirror)
-    cap = design.cap
-    w_mm, h_mm = design.size_mm
-    t = design.base_thickness_mm
-    n = topo.n_dimples
-    sign = 1.0 if polarity == "master" else -1.0
-    W = _Writer()
-
-    # -- shared directions and the top plane --------------------------------------------
-    dz = W.add("DIRECTION('',(0.,0.,1.))")
-    dx = W.add("DIRECTION('',(1.,0.,0.))")
-    dmz = W.add("DIRECTION('',(0.,0.,-1.))")
+# -- caps and land ------------------------------------------------------------------------
+def _axes_and_top_plane(W: _Writer, t: float) -> tuple[_Axes, int]:
+    """The shared directions and the PLANE of the plate top."""
+    ax = _Axes(z=W.add("DIRECTION('',(0.,0.,1.))"), x=W.add("DIRECTION('',(1.,0.,0.))"),
+               mz=W.add("DIRECTION('',(0.,0.,-1.))"))
     o_top = W.add(f"CARTESIAN_POINT('',(0.,0.,{_f([t])[0]}))")
-    top_ax = W.add(f"AXIS2_PLACEMENT_3D('',#{o_top},#{dz},#{dx})")
-    top_plane = W.add(f"PLANE('',#{top_ax})")
+    top_ax = W.add(f"AXIS2_PLACEMENT_3D('',#{o_top},#{ax.z},#{ax.x})")
+    return ax, W.add(f"PLANE('',#{top_ax})")
 
-    # -- rim vertices -------------------------------------------------------------------
-    vxyz = np.column_stack([topo.vertex_xy, np.full(len(topo.vertex_xy), t)])
-    p_ids = W.block([f"CARTESIAN_POINT('',{p})" for p in _pts(vxyz)])
-    vp_ids = W.block([f"VERTEX_POINT('',#{i})" for i in p_ids])
 
-    # -- per dimple: sphere and rim circle -----------------------------------------------
+def _cap_surfaces(W: _Writer, design: Design, topo: Topology, polarity: str, ax: _Axes
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Per dimple: its SPHERICAL_SURFACE and its rim CIRCLE."""
+    cap = design.cap
+    t = design.base_thickness_mm
+    sign = 1.0 if polarity == "master" else -1.0
     c = topo.centers
     zc = t + sign * (cap.sag_mm - cap.radius_mm)  # sphere centre below (master) / above
-    sph_c = W.block([f"CARTESIAN_POINT('',{p})" for p in _pts(np.column_stack([c, np.full(n, zc)]))])
-    rim_c = W.block([f"CARTESIAN_POINT('',{p})" for p in _pts(np.column_stack([c, np.full(n, t)]))])
+    sph_c = W.points(_column(c, zc))
+    rim_c = W.points(_column(c, t))
     # sphere axis horizontal, seam meridian pointing away from the cap: the cap face then
     # holds no pole and no seam, a plain patch of the (u, v) domain around the equator
-    seam = dmz if polarity == "master" else dz
-    sph_ax = W.block([f"AXIS2_PLACEMENT_3D('',#{i},#{dx},#{seam})" for i in sph_c])
-    rim_ax = W.block([f"AXIS2_PLACEMENT_3D('',#{i},#{dz},#{dx})" for i in rim_c])
+    seam = ax.mz if polarity == "master" else ax.z
+    sph_ax = W.block([f"AXIS2_PLACEMENT_3D('',#{i},#{ax.x},#{seam})" for i in sph_c])
+    rim_ax = W.block([f"AXIS2_PLACEMENT_3D('',#{i},#{ax.z},#{ax.x})" for i in rim_c])
     R = _f([cap.radius_mm])[0]
     r = _f([cap.rim_radius_mm])[0]
     sph = W.block([f"SPHERICAL_SURFACE('',#{i},{R})" for i in sph_ax])
     circ = W.block([f"CIRCLE('',#{i},{r})" for i in rim_ax])
+    return sph, circ
 
-    # -- edges: arcs, then straight segments between rims ---------------------------------
+
+def _lattice_edges(W: _Writer, topo: Topology, p_ids: np.ndarray, vp_ids: np.ndarray,
+                   circ: np.ndarray) -> np.ndarray:
+    """EDGE_CURVEs in topology edge order: the rim arcs, then the segments between rims."""
     v0, v1 = topo.edge_vertices()
     na = topo.n_arcs
     arc_circle = np.repeat(circ, 6)
     e_arc = W.block([
         f"EDGE_CURVE('',#{vp_ids[a]},#{vp_ids[b]},#{cc},.T.)"
-        for a, b, cc in zip(v0[:na], v1[:na], arc_circle)
+        for a, b, cc in zip(v0[:na], v1[:na], arc_circle, strict=True)
     ])
-    if topo.n_segments:
-        seg_dirs = W.block([
-            f"DIRECTION('',({d[0]},{d[1]},0.))" for d in (_f(topo.directions[k]) for k in range(3))
-        ])
-        seg_vec = W.block([f"VECTOR('',#{i},1.)" for i in seg_dirs])
-        lines = W.block([
-            f"LINE('',#{p_ids[a]},#{seg_vec[k]})" for a, k in zip(v0[na:], topo.seg_k)
-        ])
-        e_seg = W.block([
-            f"EDGE_CURVE('',#{vp_ids[a]},#{vp_ids[b]},#{ln},.T.)"
-            for a, b, ln in zip(v0[na:], v1[na:], lines)
-        ])
-        edge_ids = np.concatenate([e_arc, e_seg])
-    else:
-        edge_ids = e_arc
+    if not topo.n_segments:
+        return e_arc
+    seg_dirs = W.block([
+        f"DIRECTION('',({d[0]},{d[1]},0.))" for d in (_f(topo.directions[k]) for k in range(3))
+    ])
+    seg_vec = W.block([f"VECTOR('',#{i},1.)" for i in seg_dirs])
+    lines = W.block([
+        f"LINE('',#{p_ids[a]},#{seg_vec[k]})" for a, k in zip(v0[na:], topo.seg_k, strict=True)
+    ])
+    e_seg = W.block([
+        f"EDGE_CURVE('',#{vp_ids[a]},#{vp_ids[b]},#{ln},.T.)"
+        for a, b, ln in zip(v0[na:], v1[na:], lines, strict=True)
+    ])
+    return np.concatenate([e_arc, e_seg])
 
-    def oe(edges: np.ndarray, fwd: np.ndarray) -> np.ndarray:
-        return W.block([
-            f"ORIENTED_EDGE('',*,*,#{edge_ids[e]},{'.T.' if f else '.F.'})"
-            for e, f in zip(np.ravel(edges), np.ravel(fwd))
-        ])
 
-    def faces_from_loops(oe_ids: np.ndarray, per: int, surf, same_sense: str) -> np.ndarray:
-        groups = oe_ids.reshape(-1, per)
-        loops = W.block([f"EDGE_LOOP('',{_refs(g)})" for g in groups])
-        bounds = W.block([f"FACE_OUTER_BOUND('',#{lp},.T.)" for lp in loops])
-        surfs = np.broadcast_to(np.asarray(surf), (len(bounds),))
-        return W.block([f"ADVANCED_FACE('',(#{b}),#{s},{same_sense})" for b, s in zip(bounds, surfs)])
+def _faces_from_loops(W: _Writer, edge_ids: np.ndarray, edges: np.ndarray, fwd: np.ndarray,
+                      per: int, surf, same_sense: str) -> np.ndarray:
+    """ADVANCED_FACEs of loops of ``per`` edges each (edge numbers and senses, row-wise)."""
+    oe = W.block([
+        f"ORIENTED_EDGE('',*,*,#{edge_ids[e]},{'.T.' if f else '.F.'})"
+        for e, f in zip(np.ravel(edges), np.ravel(fwd), strict=True)
+    ])
+    loops = W.block([f"EDGE_LOOP('',{_refs(g)})" for g in oe.reshape(-1, per)])
+    bounds = W.block([f"FACE_OUTER_BOUND('',#{lp},.T.)" for lp in loops])
+    surfs = np.broadcast_to(np.asarray(surf), (len(bounds),))
+    return W.block([f"ADVANCED_FACE('',(#{b}),#{s},{same_sense})"
+                    for b, s in zip(bounds, surfs, strict=True)])
 
-    # -- cap faces: the six arcs, counter-clockwise seen from above -----------------------
-    cap_oe = oe(np.arange(na), np.ones(na, bool))
-    cap_faces = faces_from_loops(cap_oe, 6, sph, ".T." if polarity == "master" else ".F.")
 
-    # -- land triangles ------------------------------------------------------------------
+def _lattice_faces(W: _Writer, design: Design, topo: Topology, polarity: str, ax: _Axes,
+                   top_plane: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rim vertices, caps and land triangles; returns (edge ids, faces)."""
+    t = design.base_thickness_mm
+    p_ids = W.points(_column(topo.vertex_xy, t))
+    vp_ids = W.vertices(p_ids)
+    sph, circ = _cap_surfaces(W, design, topo, polarity, ax)
+    edge_ids = _lattice_edges(W, topo, p_ids, vp_ids, circ)
+    # the cap faces: the six arcs, counter-clockwise seen from above
+    na = topo.n_arcs
+    cap_faces = _faces_from_loops(W, edge_ids, np.arange(na), np.ones(na, bool), 6, sph,
+                                  ".T." if polarity == "master" else ".F.")
     te, tf = topo.triangle_loops
     if len(te):
-        tri_faces = faces_from_loops(oe(te, tf), te.shape[1], top_plane, ".T.")
+        tri_faces = _faces_from_loops(W, edge_ids, te, tf, te.shape[1], top_plane, ".T.")
     else:
         tri_faces = np.zeros(0, np.int64)
+    return edge_ids, np.concatenate([cap_faces, tri_faces])
 
-    # -- plate: corners, edges, border face, sides, bottom --------------------------------
+
+# -- the plate ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _PlateEdges:
+    """The plate's corner points and its twelve straight edges (corner j to j + 1)."""
+
+    bottom_points: np.ndarray  # (4,) CARTESIAN_POINT ids at z = 0
+    side_dirs: np.ndarray  # (4,) DIRECTION ids along the edges +x, +y, -x, -y
+    top: list[int]  # EDGE_CURVE ids along the top, corner j to j + 1
+    bottom: list[int]
+    vertical: list[int]  # corner j, bottom to top
+
+
+def _plate_edges(W: _Writer, design: Design, ax: _Axes) -> _PlateEdges:
+    w_mm, h_mm = design.size_mm
+    t = design.base_thickness_mm
     corners = np.array([(0, 0), (w_mm, 0), (w_mm, h_mm), (0, h_mm)], float)
-    cb = W.block([f"CARTESIAN_POINT('',{p})" for p in _pts(np.column_stack([corners, np.zeros(4)]))])
-    ct = W.block([f"CARTESIAN_POINT('',{p})" for p in _pts(np.column_stack([corners, np.full(4, t)]))])
-    vb = W.block([f"VERTEX_POINT('',#{i})" for i in cb])
-    vt = W.block([f"VERTEX_POINT('',#{i})" for i in ct])
+    cb = W.points(_column(corners, 0.0))
+    ct = W.points(_column(corners, t))
+    vb = W.vertices(cb)
+    vt = W.vertices(ct)
     side_dir = [(1, 0), (0, 1), (-1, 0), (0, -1)]
     sd = W.block([f"DIRECTION('',({a},{b},0.))" for a, b in (_f(v) for v in side_dir)])
     vec_h = W.block([f"VECTOR('',#{i},1.)" for i in sd])
-    vec_z = W.add(f"VECTOR('',#{dz},1.)")
+    vec_z = W.add(f"VECTOR('',#{ax.z},1.)")
 
     def line_edge(p_start: int, v_start: int, v_end: int, vec: int) -> int:
         ln = W.add(f"LINE('',#{p_start},#{vec})")
         return W.add(f"EDGE_CURVE('',#{v_start},#{v_end},#{ln},.T.)")
 
-    te_ = [line_edge(ct[j], vt[j], vt[(j + 1) % 4], vec_h[j]) for j in range(4)]
-    be_ = [line_edge(cb[j], vb[j], vb[(j + 1) % 4], vec_h[j]) for j in range(4)]
-    ve_ = [line_edge(cb[j], vb[j], vt[j], vec_z) for j in range(4)]
+    top = [line_edge(ct[j], vt[j], vt[(j + 1) % 4], vec_h[j]) for j in range(4)]
+    bottom = [line_edge(cb[j], vb[j], vb[(j + 1) % 4], vec_h[j]) for j in range(4)]
+    vertical = [line_edge(cb[j], vb[j], vt[j], vec_z) for j in range(4)]
+    return _PlateEdges(cb, sd, top, bottom, vertical)
 
-    loop = W.loop
-    outer = loop([(te_[j], True) for j in range(4)])
+
+def _plate_faces(W: _Writer, design: Design, topo: Topology, edge_ids: np.ndarray,
+                 feats: list[Feature], polarity: str, ax: _Axes, top_plane: int) -> list[int]:
+    """The border face (with the features), the bottom and the four sides; returns the
+    faces in shell order: border, bottom, sides, then the features' own faces."""
+    pe = _plate_edges(W, design, ax)
+    outer = W.loop([(pe.top[j], True) for j in range(4)])
     bounds = [W.add(f"FACE_OUTER_BOUND('',#{outer},.T.)")]
     for lp in topo.border_loops:
-        li = loop([(int(edge_ids[e]), f) for e, f in lp])
+        li = W.loop([(int(edge_ids[e]), f) for e, f in lp])
         bounds.append(W.add(f"FACE_BOUND('',#{li},.T.)"))
-    feats = features_for(design) if features is None else features
-    if mirror:
-        feats = [mirrored(f, w_mm) for f in feats]
-    dirs = {"z": dz, "x": dx, "-z": dmz}
     bottom_holes, feat_faces = [], []
     for ft in feats:
-        b_loop, h_loop, ff = _feature_entities(W, ft, t, polarity, dirs)
+        b_loop, h_loop, ff = _feature_entities(W, ft, design.base_thickness_mm, polarity, ax)
         bounds.append(W.add(f"FACE_BOUND('',#{b_loop},.T.)"))
         if h_loop is not None:
             bottom_holes.append(W.add(f"FACE_BOUND('',#{h_loop},.T.)"))
         feat_faces += ff
     border = W.add(f"ADVANCED_FACE('',{_refs(bounds)},#{top_plane},.T.)")
-    bottom_ax = W.add(f"AXIS2_PLACEMENT_3D('',#{cb[0]},#{dmz},#{dx})")
+    bottom_ax = W.add(f"AXIS2_PLACEMENT_3D('',#{pe.bottom_points[0]},#{ax.mz},#{ax.x})")
     bottom_pl = W.add(f"PLANE('',#{bottom_ax})")
-    bl = loop([(be_[j], False) for j in (3, 2, 1, 0)])
+    bl = W.loop([(pe.bottom[j], False) for j in (3, 2, 1, 0)])
     bottom_b = W.add(f"FACE_OUTER_BOUND('',#{bl},.T.)")
     bottom = W.add(f"ADVANCED_FACE('',{_refs([bottom_b, *bottom_holes])},#{bottom_pl},.T.)")
     outward = [3, 0, 1, 2]  # side j runs along +dir j; its outward normal is dir j - 90 deg
+    sd = pe.side_dirs
     sides = []
     for j in range(4):
-        ax = W.add(f"AXIS2_PLACEMENT_3D('',#{cb[j]},#{sd[outward[j]]},#{sd[j]})")
-        pl = W.add(f"PLANE('',#{ax})")
-        lp = loop([(be_[j], True), (ve_[(j + 1) % 4], True), (te_[j], False), (ve_[j], False)])
-        fb = W.add(f"FACE_OUTER_BOUND('',#{lp},.T.)")
-        sides.append(W.add(f"ADVANCED_FACE('',(#{fb}),#{pl},.T.)"))
+        pl = W.add(f"AXIS2_PLACEMENT_3D('',#{pe.bottom_points[j]},#{sd[outward[j]]},#{sd[j]})")
+        plane = W.add(f"PLANE('',#{pl})")
+        lp = W.loop([(pe.bottom[j], True), (pe.vertical[(j + 1) % 4], True),
+                     (pe.top[j], False), (pe.vertical[j], False)])
+        sides.append(W.face(lp, plane))
+    return [border, bottom, *sides, *feat_faces]
 
-    all_faces = np.concatenate([cap_faces, tri_faces, [border, bottom], sides, feat_faces]).astype(np.int64)
-    shell = W.add(f"CLOSED_SHELL('',{_refs(all_faces)})")
-    solid = W.add(f"MANIFOLD_SOLID_BREP('{design.name}_{polarity}',#{shell})")
 
-    # -- product structure, units ----------------------------------------------------------
+# -- product structure and file ---------------------------------------------------------------
+def _product(W: _Writer, name: str, solid: int, ax: _Axes) -> None:
+    """Placement, units, representation context and the AP214 product structure."""
     o = W.add("CARTESIAN_POINT('',(0.,0.,0.))")
-    ax0 = W.add(f"AXIS2_PLACEMENT_3D('',#{o},#{dz},#{dx})")
+    ax0 = W.add(f"AXIS2_PLACEMENT_3D('',#{o},#{ax.z},#{ax.x})")
     u_len = W.add("( LENGTH_UNIT() NAMED_UNIT(*) SI_UNIT(.MILLI.,.METRE.) )")
     u_ang = W.add("( NAMED_UNIT(*) PLANE_ANGLE_UNIT() SI_UNIT($,.RADIAN.) )")
     u_sr = W.add("( NAMED_UNIT(*) SI_UNIT($,.STERADIAN.) SOLID_ANGLE_UNIT() )")
     unc = W.add(f"UNCERTAINTY_MEASURE_WITH_UNIT(LENGTH_MEASURE(1.E-07),#{u_len},"
                 "'distance_accuracy_value','confusion accuracy')")
-    ctx = W.add(f"( GEOMETRIC_REPRESENTATION_CONTEXT(3) GLOBAL_UNCERTAINTY_ASSIGNED_CONTEXT((#{unc})) "
+    ctx = W.add("( GEOMETRIC_REPRESENTATION_CONTEXT(3) "
+                f"GLOBAL_UNCERTAINTY_ASSIGNED_CONTEXT((#{unc})) "
                 f"GLOBAL_UNIT_ASSIGNED_CONTEXT((#{u_len},#{u_ang},#{u_sr})) "
                 "REPRESENTATION_CONTEXT('Context #1','3D Context with UNIT and UNCERTAINTY') )")
-    rep = W.add(f"ADVANCED_BREP_SHAPE_REPRESENTATION('{design.name}_{polarity}',(#{ax0},#{solid}),#{ctx})")
+    rep = W.add(f"ADVANCED_BREP_SHAPE_REPRESENTATION('{name}',(#{ax0},#{solid}),#{ctx})")
     app = W.add("APPLICATION_CONTEXT('core data for automotive mechanical design processes')")
-    W.add(f"APPLICATION_PROTOCOL_DEFINITION('international standard','automotive_design',2000,#{app})")
+    W.add("APPLICATION_PROTOCOL_DEFINITION('international standard','automotive_design',"
+          f"2000,#{app})")
     pc = W.add(f"PRODUCT_CONTEXT('',#{app},'mechanical')")
-    prod = W.add(f"PRODUCT('{design.name}_{polarity}','{design.name}_{polarity}','',(#{pc}))")
+    prod = W.add(f"PRODUCT('{name}','{name}','',(#{pc}))")
     pdf = W.add(f"PRODUCT_DEFINITION_FORMATION('','',#{prod})")
     pdc = W.add(f"PRODUCT_DEFINITION_CONTEXT('part definition',#{app},'design')")
     pd = W.add(f"PRODUCT_DEFINITION('design','',#{pdf},#{pdc})")
@@ -319,23 +373,45 @@ def step_text_blocks(design: Design, polarity: str, topo: Topology | None = None
     W.add(f"SHAPE_DEFINITION_REPRESENTATION(#{pds},#{rep})")
     W.add(f"PRODUCT_RELATED_PRODUCT_CATEGORY('part',$,(#{prod}))")
 
+
+def _header(design: Design, polarity: str, n: int) -> str:
+    cap = design.cap
     desc = (f"{polarity} of {design.name}: {n} spherical caps d={design.dimple_diameter_mm:g} mm "
             f"R={cap.radius_mm:.6f} mm sag={cap.sag_mm * 1e3:.3f} um pitch={design.pitch_mm:g} mm")
-    yield (
+    return (
         "ISO-10303-21;\nHEADER;\n"
         f"FILE_DESCRIPTION(('{desc}'),'2;1');\n"
         f"FILE_NAME('{design.name}_{polarity}.step','{_STAMP}',('substrate'),(''),"
         f"'substrate {__version__}','substrate {__version__}','');\n"
         "FILE_SCHEMA(('AUTOMOTIVE_DESIGN { 1 0 10303 214 1 1 1 1 }'));\nENDSEC;\nDATA;\n"
     )
-    step = 200_000
-    for j in range(0, len(W.lines), step):
-        yield "\n".join(W.lines[j : j + step]) + "\n"
+
+
+def step_text_blocks(design: Design, polarity: str, features: list[Feature] | None = None):
+    """Yield the text of the STEP file in pieces (header, data blocks, trailer)."""
+    polarity = Polarity.parse(polarity).value
+    mirror = polarity == "master"  # a cast mirrors: see substrate.model.surface.to_part_frame
+    topo = topology(design, mirror=mirror)
+    feats = features_for(design) if features is None else features
+    if mirror:
+        feats = [mirrored(f, design.size_mm[0]) for f in feats]
+    W = _Writer()
+    ax, top_plane = _axes_and_top_plane(W, design.base_thickness_mm)
+    edge_ids, lattice_faces = _lattice_faces(W, design, topo, polarity, ax, top_plane)
+    plate_faces = _plate_faces(W, design, topo, edge_ids, feats, polarity, ax, top_plane)
+    all_faces = np.concatenate([lattice_faces, plate_faces]).astype(np.int64)
+    shell = W.add(f"CLOSED_SHELL('',{_refs(all_faces)})")
+    name = f"{design.name}_{polarity}"
+    solid = W.add(f"MANIFOLD_SOLID_BREP('{name}',#{shell})")
+    _product(W, name, solid, ax)
+    yield _header(design, polarity, topo.n_dimples)
+    for j in range(0, len(W.lines), _BLOCK_LINES):
+        yield "\n".join(W.lines[j : j + _BLOCK_LINES]) + "\n"
     yield "ENDSEC;\nEND-ISO-10303-21;\n"
 
 
 def write_step(design: Design, path: str | Path, *, polarity: str | None = None,
-               features: list | None = None) -> tuple[Path, dict]:
+               features: list[Feature] | None = None) -> tuple[Path, dict]:
     """Write the STEP of ``design`` (one closed solid, mm) atomically; returns the path and
     facts for the manifest.
 
