@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -29,8 +30,8 @@ from ..errors import DesignError
 from ..io import atomic_open
 from ..model.design import Design
 from ..model.polarity import Polarity
-from .features import features_for, mirrored
-from .topology import Topology, topology
+from .features import Feature, features_for, mirrored
+from .topology import topology
 
 log = logging.getLogger(__name__)
 
@@ -62,7 +63,8 @@ def _circumradius(p: np.ndarray) -> np.ndarray:
     return a * b * c / np.maximum(2 * area2, 1e-300)
 
 
-def _zip_rings(i0: int, n0: int, a0: float, i1: int, n1: int, a1: float) -> list[tuple[int, int, int]]:
+def _zip_rings(i0: int, n0: int, a0: float, i1: int, n1: int, a1: float
+               ) -> list[tuple[int, int, int]]:
     """Triangles between an inner ring (n0 vertices) and an outer ring, counter-clockwise."""
     tris = []
     t0 = a0 + 2 * np.pi * np.arange(n0 + 1) / n0
@@ -80,7 +82,8 @@ def _zip_rings(i0: int, n0: int, a0: float, i1: int, n1: int, a1: float) -> list
 
 
 @lru_cache(maxsize=16)
-def cap_template(radius_mm: float, half_angle_rad: float, tol_mm: float, angle0_rad: float = 0.0) -> CapTemplate:
+def cap_template(radius_mm: float, half_angle_rad: float, tol_mm: float,
+                 angle0_rad: float = 0.0) -> CapTemplate:
     """The coarsest ring triangulation of the cap whose deviation bound is <= ``tol_mm``."""
     R, a = radius_mm, half_angle_rad
     r = R * math.sin(a)
@@ -99,7 +102,7 @@ def cap_template(radius_mm: float, half_angle_rad: float, tol_mm: float, angle0_
         rings = []
         offs = [0.5 * (li % 2) * 2 * np.pi / c for li, c in enumerate(counts)]
         offs[-1] = 0.0
-        for p, c, o in zip(psi, counts, offs):
+        for p, c, o in zip(psi, counts, offs, strict=True):
             t = angle0_rad + o + 2 * np.pi * np.arange(c) / c
             rings.append(np.column_stack([R * math.sin(p) * np.cos(t), R * math.sin(p) * np.sin(t),
                                           np.full(c, R * math.cos(p))]))
@@ -166,22 +169,30 @@ def _normals(tri: np.ndarray) -> np.ndarray:
     return n / np.where(ln > 0, ln, 1.0)
 
 
+def _view(buf: np.ndarray, k: int, shape: tuple) -> np.ndarray:
+    """The vertices of the first ``k`` records of ``buf`` as an array of ``shape``, in place."""
+    v = buf[:k]["v"].view()
+    v.shape = shape  # raises instead of copying
+    return v
+
+
 class _Mesh:
     """The mesh of one polarity, produced in chunks of triangles (float32 vertices)."""
 
-    def __init__(self, design: Design, polarity: str, tol_mm: float, topo: Topology | None = None,
-                 features: list | None = None):
+    def __init__(self, design: Design, polarity: str, tol_mm: float,
+                 features: list[Feature] | None = None):
         self.d = design
         self.polarity = polarity
-        mirror = polarity == "master"  # a cast mirrors: see substrate.surface.to_part_frame
+        mirror = polarity == "master"  # a cast mirrors: see substrate.model.surface.to_part_frame
         feats = features_for(design) if features is None else features
         self.features = [mirrored(f, design.size_mm[0]) for f in feats] if mirror else feats
-        self.topo = topo or topology(design, mirror=mirror)
+        self.topo = topology(design, mirror=mirror)
         self.sign = 1.0 if polarity == "master" else -1.0
         cap = design.cap
         w, h = design.size_mm
         # float32 rounding of a coordinate as large as the plate: leave it out of the budget
-        slack = 2 * math.sqrt(3) * float(np.spacing(np.float32(max(w, h, design.base_thickness_mm))))
+        largest = np.float32(max(w, h, design.base_thickness_mm))
+        slack = 2 * math.sqrt(3) * float(np.spacing(largest))
         if tol_mm <= 2 * slack:
             raise DesignError(
                 f"stl-tolerance-um={tol_mm * 1e3:g} must be > {2e3 * slack:.3g} um on a "
@@ -207,8 +218,6 @@ class _Mesh:
             self.tangent = (ok, mid.astype(np.float32))
         self._land = self._land_templates()
         # the border face's triangulation runs beside the caps; its size is known beforehand
-        from concurrent.futures import ThreadPoolExecutor
-
         self._pool = ThreadPoolExecutor(max_workers=1)
         self._border_future = self._pool.submit(self._border_mesh)
         self._border_count = self._border_count_expected()
@@ -340,7 +349,21 @@ class _Mesh:
         nt = sum(int((self.topo.tri_k == k).sum()) * len(self._land[k][0]) for k in (0, 1))
         return n * len(self.tpl.faces) + nt + self._border_count
 
-    def chunks(self, bufs: list[np.ndarray] | None = None):
+    def _caps_per_chunk(self) -> int:
+        return max(1, min(len(self.topo.centers), _CHUNK_TRIANGLES // len(self.tpl.faces)))
+
+    def _buffers(self) -> list[np.ndarray]:
+        """Two record buffers, each large enough for the largest chunk."""
+        F = len(self.tpl.faces)
+        nl = max([len(self._land[k][0]) for k in (0, 1)] + [1])
+        need = max(self._caps_per_chunk() * F, min(_CHUNK_TRIANGLES, len(self.topo.tri_p) * nl),
+                   self._border_count)
+        bufs = [np.empty(need, RECORD), np.empty(need, RECORD)]
+        for b in bufs:
+            b["a"] = 0
+        return bufs
+
+    def chunks(self):
         """Fill STL records chunk by chunk, alternating between two record buffers.
 
         Yields ``(i, records)``: the filled prefix of buffer ``i``. The next chunk goes into
@@ -348,96 +371,95 @@ class _Mesh:
         provided it waits for that write before taking the chunk after (see write_stl).
         Vertices are added straight into the records through a 9-float view of each
         triangle (3 vertices x 3 coordinates); normals are filled once per buffer.
+        Order: the caps, the land triangles of sector 0 then 1, then the border face with
+        the features, the sides and the bottom.
         """
+        bufs = self._buffers()
+        turn = yield from self._cap_chunks(bufs, 0)
+        for k in (0, 1):
+            turn = yield from self._land_chunks(bufs, turn, k)
+        tri = self._border
+        self._pool.shutdown()
+        out = bufs[turn][: len(tri)]
+        out["v"] = tri
+        out["n"] = _normals(tri.astype(float)).astype(np.float32)
+        yield turn, out
+
+    def _cap_chunks(self, bufs: list[np.ndarray], turn: int):
+        """The caps: the template translated to each centre, a batch of caps per chunk."""
         n = len(self.topo.centers)
+        if not n:
+            return turn
         F = len(self.tpl.faces)
+        per = self._caps_per_chunk()
         tri9 = self.off32[self.tpl.faces].reshape(F, 9)
-        cap_n = _normals(self.tpl.vertices[self.tpl.faces] * np.array([1, 1, self.sign])).astype(np.float32)
-        per = max(1, min(n, _CHUNK_TRIANGLES // F))
-        nl = max([len(self._land[k][0]) for k in (0, 1)] + [1])
-        need = max(per * F, min(_CHUNK_TRIANGLES, len(self.topo.tri_p) * nl), self._border_count)
-        if bufs is None or min(len(b) for b in bufs) < need:
-            bufs = [np.empty(need, RECORD), np.empty(need, RECORD)]
-            for b in bufs:
-                b["a"] = 0
-        m = self.m
-        from concurrent.futures import ThreadPoolExecutor
-
-        halves = ThreadPoolExecutor(max_workers=1)  # numpy drops the GIL: two cores add
-
-        def view(buf: np.ndarray, k: int, shape: tuple) -> np.ndarray:
-            v = buf[:k]["v"].view()
-            v.shape = shape  # raises instead of copying
-            return v
-
-        turn = 0
-        if n:
-            c9 = np.tile(self.c32, 3)  # (N, 9): the centre under each of the 3 vertices
-            for buf in bufs:
-                buf["n"][: per * F] = np.broadcast_to(cap_n, (per, F, 3)).reshape(-1, 3)
-            if self.tangent is not None:
-                ok, mid = self.tangent
-                fi, ci = np.nonzero((self.tpl.faces < self.tpl.n_rim) & (self.tpl.faces % m == 0))
-                kk = self.tpl.faces[fi, ci] // m
+        cap_n = _normals(self.tpl.vertices[self.tpl.faces] * np.array([1, 1, self.sign]))
+        cap_n = cap_n.astype(np.float32)
+        c9 = np.tile(self.c32, 3)  # (N, 9): the centre under each of the 3 vertices
+        for buf in bufs:
+            buf["n"][: per * F] = np.broadcast_to(cap_n, (per, F, 3)).reshape(-1, 3)
+        if self.tangent is not None:
+            ok, mid = self.tangent
+            m = self.m
+            fi, ci = np.nonzero((self.tpl.faces < self.tpl.n_rim) & (self.tpl.faces % m == 0))
+            kk = self.tpl.faces[fi, ci] // m
+        with ThreadPoolExecutor(max_workers=1) as halves:  # numpy drops the GIL: two cores add
             for i0 in range(0, n, per):
                 i1 = min(n, i0 + per)
                 buf = bufs[turn]
                 k = i1 - i0
-                v9 = view(buf, k * F, (k, F, 9))
+                v9 = _view(buf, k * F, (k, F, 9))
                 h = k // 2
                 other = halves.submit(np.add, c9[i0 + h:i1, None, :], tri9[None], out=v9[h:])
                 np.add(c9[i0:i0 + h, None, :], tri9[None], out=v9[:h])
                 other.result()
                 if self.tangent is not None:
-                    v4 = view(buf, k * F, (k, F, 3, 3))
+                    v4 = _view(buf, k * F, (k, F, 3, 3))
                     sel = ok[i0:i1][:, kk]  # (K, slots)
                     v4[:, fi, ci] = np.where(sel[..., None], mid[i0:i1][:, kk], v4[:, fi, ci])
                 yield turn, buf[: k * F]
                 turn ^= 1
+        return turn
+
+    def _land_chunks(self, bufs: list[np.ndarray], turn: int, k: int):
+        """The land triangles of sector ``k``: its template filled from the three centres."""
+        sel = np.nonzero(self.topo.tri_k == k)[0]
+        if not len(sel):
+            return turn
+        owner, rim = self._land[k]
+        fl = len(owner)
+        offs = self.off32[rim].reshape(fl, 9)  # (Fl, 9) offsets from the owning rim centre
+        o9 = np.repeat(owner, 3, axis=1)  # owner of each of the 9 floats
+        x9 = np.tile(np.arange(3), 3)  # coordinate of each of the 9 floats
+        tang = None
+        if self.topo.touching:
+            # tangent slots: the midpoint of the owner and the neighbour it faces
+            partner = self._land_partner(k)
+            tang = (rim % self.m == 0)  # (Fl, 3)
+            p9 = np.repeat(partner, 3, axis=1)
+            t9 = np.repeat(tang, 3, axis=1)
+        p = self.topo.tri_p[sel]
+        pqs = np.stack([p, self.topo.nb[p, k], self.topo.nb[p, (k + 1) % 6]], axis=1)
         up = np.array([0, 0, 1], np.float32)
-        for kk_ in (0, 1):
-            sel = np.nonzero(self.topo.tri_k == kk_)[0]
-            if not len(sel):
-                continue
-            owner, rim = self._land[kk_]
-            fl = len(owner)
-            offs = self.off32[rim].reshape(fl, 9)  # (Fl, 9) offsets from the owning rim centre
-            o9 = np.repeat(owner, 3, axis=1)  # owner of each of the 9 floats
-            x9 = np.tile(np.arange(3), 3)  # coordinate of each of the 9 floats
-            tang = None
-            if self.topo.touching:
-                # tangent slots: the midpoint of the owner and the neighbour it faces
-                partner = self._land_partner(kk_)
-                tang = (rim % m == 0)  # (Fl, 3)
-                p9 = np.repeat(partner, 3, axis=1)
-                t9 = np.repeat(tang, 3, axis=1)
-            p = self.topo.tri_p[sel]
-            pqs = np.stack([p, self.topo.nb[p, kk_], self.topo.nb[p, (kk_ + 1) % 6]], axis=1)
-            per_t = max(1, _CHUNK_TRIANGLES // fl)
-            for a_ in range(0, len(sel), per_t):
-                b_ = min(len(sel), a_ + per_t)
-                C = self.c32[pqs[a_:b_]]  # (K, 3 dimples, 3 coords)
-                k = b_ - a_
-                buf = bufs[turn]
-                out = view(buf, k * fl, (k, fl, 9))
-                np.add(C[:, o9, x9], offs[None], out=out)
-                if tang is not None:
-                    mids = 0.5 * (C[:, o9, x9] + C[:, p9, x9])
-                    out[:] = np.where(t9[None], mids, out)
-                buf["n"][: k * fl] = up
-                yield turn, buf[: k * fl]
-                turn ^= 1
-        halves.shutdown()
-        tri = self._border
-        self._pool.shutdown()
-        buf = bufs[turn]
-        out = buf[: len(tri)]
-        out["v"] = tri
-        out["n"] = _normals(tri.astype(float)).astype(np.float32)
-        yield turn, out
+        per_t = max(1, _CHUNK_TRIANGLES // fl)
+        for a_ in range(0, len(sel), per_t):
+            b_ = min(len(sel), a_ + per_t)
+            C = self.c32[pqs[a_:b_]]  # (K, 3 dimples, 3 coords)
+            nk = b_ - a_
+            buf = bufs[turn]
+            out = _view(buf, nk * fl, (nk, fl, 9))
+            np.add(C[:, o9, x9], offs[None], out=out)
+            if tang is not None:
+                mids = 0.5 * (C[:, o9, x9] + C[:, p9, x9])
+                out[:] = np.where(t9[None], mids, out)
+            buf["n"][: nk * fl] = up
+            yield turn, buf[: nk * fl]
+            turn ^= 1
+        return turn
 
     def _land_partner(self, k: int) -> np.ndarray:
-        """For each land-template slot, the triangle corner (0 P, 1 Q, 2 S) its rim direction faces."""
+        """For each land-template slot, the triangle corner (0 P, 1 Q, 2 S) its rim direction
+        faces."""
         owner, rim = self._land[k]
         dirs = (rim // self.m) % 6  # rim direction of the slot (tangent slots only matter)
         # corner c's neighbours inside the triangle, by lattice direction
@@ -450,7 +472,8 @@ class _Mesh:
 
 
 def write_stl(design: Design, path: str | Path, *, polarity: str | None = None,
-              tolerance_mm: float = 1e-3, features: list | None = None) -> tuple[Path, dict]:
+              tolerance_mm: float = 1e-3, features: list[Feature] | None = None
+              ) -> tuple[Path, dict]:
     """Write the binary STL atomically; returns the path and facts for the manifest.
 
     ``features`` (fiducial marks, pin holes, in part coordinates) default to the design's
@@ -463,8 +486,6 @@ def write_stl(design: Design, path: str | Path, *, polarity: str | None = None,
     header = (f"substrate {design.name} {pol} binary STL, mm, chordal tolerance "
               f"{tolerance_mm * 1e3:g} um").encode("ascii")[:80].ljust(80, b" ")
     written = 0
-    from concurrent.futures import ThreadPoolExecutor
-
     with atomic_open(path) as fh, ThreadPoolExecutor(max_workers=1) as pool:
         fh.write(header)
         fh.write(np.uint32(total).tobytes())
