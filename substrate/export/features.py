@@ -19,7 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Line", "Arc", "Feature", "circle_loop", "polygon_loop", "features_for"]
+from registration.fiducials import Circle, Stadium, outline, place_fiducials
+
+__all__ = ["Line", "Arc", "Feature", "circle_loop", "polygon_loop", "slot_loop", "mirrored",
+           "features_for"]
 
 
 @dataclass(frozen=True)
@@ -28,12 +31,8 @@ class Line:
     p1: tuple[float, float]
 
     @property
-    def start(self):
+    def start(self) -> tuple[float, float]:
         return self.p0
-
-    @property
-    def end(self):
-        return self.p1
 
 
 @dataclass(frozen=True)
@@ -49,12 +48,8 @@ class Arc:
         return (self.c[0] + self.r * math.cos(a), self.c[1] + self.r * math.sin(a))
 
     @property
-    def start(self):
+    def start(self) -> tuple[float, float]:
         return self.point(self.a0)
-
-    @property
-    def end(self):
-        return self.point(self.a1)
 
 
 @dataclass(frozen=True)
@@ -127,8 +122,6 @@ def mirrored(f: Feature, width_mm: float) -> Feature:
 def features_for(design) -> list[Feature]:
     """The fiducials and pin holes of a design (``registration.fiducials``) as features,
     in part coordinates."""
-    from registration.fiducials import Circle, Stadium, outline, place_fiducials
-
     out = []
     for fid in place_fiducials(design):
         kind = "hole" if fid.through else "mark"
