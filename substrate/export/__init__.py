@@ -7,7 +7,8 @@ other artefacts (reference profiles, the mask template, previews, the spec sheet
 them; the build stages in :mod:`substrate.pipeline.stages` call them all.
 """
 
-from .heightmap import write_heightmap_png, write_sag_xyz, write_zemax_grid_sag
+from .gridsag import write_sag_xyz, write_zemax_grid_sag
+from .heightmap import write_heightmap_png
 from .step import write_step
 from .stl import write_stl
 

@@ -1,6 +1,6 @@
 """PNG previews of the part, rendered off screen with pyvista (VTK) from the analytic surface.
 
-The surface is sampled from :func:`substrate.surface.file_height` on a regular grid (a
+The surface is sampled from :func:`substrate.model.surface.file_height` on a regular grid (a
 small mesh made here, never the multi-hundred-megabyte STL) and drawn without vertical
 exaggeration: what the picture shows is the part's true shape.
 
@@ -24,6 +24,7 @@ from ..errors import ExportError
 from ..io import atomic_write_bytes
 from ..model.design import Design
 from ..model.surface import file_height
+from .sampling import region_centre
 
 log = logging.getLogger(__name__)
 
@@ -115,7 +116,8 @@ def _render(pv, meshes: list[tuple[Any, dict]], camera: tuple, path: Path) -> Pa
         pl.camera.zoom(ZOOM)
         img = pl.screenshot(return_img=True)
     except Exception as e:  # VTK raises plain RuntimeErrors when no OpenGL context exists
-        raise ExportError(f"preview {path.name}: off-screen rendering failed ({e}); {_NO_GL}") from e
+        raise ExportError(
+            f"preview {path.name}: off-screen rendering failed ({e}); {_NO_GL}") from e
     finally:
         pl.close()
     buf = io.BytesIO()
@@ -154,8 +156,6 @@ def render_sheet(design: Design, path: str | Path, *, polarity: str = "master") 
 
 def render_closeup(design: Design, path: str | Path, *, polarity: str = "master") -> Path:
     """A few cells around the dimple nearest the plate centre, on a cut-out of the plate."""
-    from .heightmap import region_centre
-
     pv = _pyvista()
     path = Path(path)
     cx, cy = region_centre(design, polarity)

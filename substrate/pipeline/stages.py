@@ -13,7 +13,7 @@ from registration.artwork import write_dxf, write_gds, write_pdf, write_svg
 from registration.fiducials import place_fiducials
 from registration.mask import CSV_COLUMNS, fiducials_csv, mask_artwork
 
-from ..export import heightmap, preview, spec_sheet
+from ..export import gridsag, heightmap, preview, sampling, spec_sheet
 from ..export.mask_template import DEFAULT_SAMPLES, FORMAT_VERSION, write_mask_template
 from ..export.profiles import (
     BUILD_LINES,
@@ -156,7 +156,7 @@ def stage_heightmaps(ctx: BuildContext) -> None:
     um, note = heightmap.plate_pixel_um(d, requested)
     if note:
         ctx.progress(note)
-    grid = heightmap.plate_grid(d, um * 1e-3)
+    grid = sampling.plate_grid(d, um * 1e-3)
     ctx.progress(f"height map {pol}: {grid.nx} x {grid.ny} px at {um:g} um, 16-bit PNG")
     p, meta = heightmap.write_heightmap_png(d, ctx.path(f"{d.name}_heightmap.png"), pixel_um=um,
                                             polarity=pol)
@@ -165,16 +165,16 @@ def stage_heightmaps(ctx: BuildContext) -> None:
     ctx.add("heightmap_png", p,
             f"{pol} height map, 16-bit grey, {um:g} um pixels, "
             f"{meta['height_um_per_level']:.4g} um per level (grayscale lithography)", **meta)
-    table_um = float(requested) if requested is not None else heightmap.DEFAULT_PIXEL_UM
-    ctx.progress(f"Zemax grid sag and x-y-z table {pol}: {heightmap.SAG_REGION_PITCHES:g}-pitch "
+    table_um = float(requested) if requested is not None else sampling.DEFAULT_PIXEL_UM
+    ctx.progress(f"Zemax grid sag and x-y-z table {pol}: {sampling.SAG_REGION_PITCHES:g}-pitch "
                  f"region at {table_um:g} um")
-    p, meta = heightmap.write_zemax_grid_sag(d, ctx.path(f"{d.name}_zemax_grid_sag.dat"),
-                                             pixel_um=table_um, polarity=pol)
+    p, meta = gridsag.write_zemax_grid_sag(d, ctx.path(f"{d.name}_zemax_grid_sag.dat"),
+                                           pixel_um=table_um, polarity=pol)
     ctx.add("zemax_grid_sag", p,
             f"{pol} OpticStudio grid sag (mm), {meta['points_x']} x {meta['points_y']} points "
             f"over a {meta['region_mm'][0]:.3g} mm region", **meta)
-    p, meta = heightmap.write_sag_xyz(d, ctx.path(f"{d.name}_sag_xyz.txt"), pixel_um=table_um,
-                                      polarity=pol)
+    p, meta = gridsag.write_sag_xyz(d, ctx.path(f"{d.name}_sag_xyz.txt"), pixel_um=table_um,
+                                    polarity=pol)
     ctx.add("sag_xyz", p,
             f"{pol} x-y-z sag table (um), {meta['points_x']} x {meta['points_y']} points "
             f"over a {meta['region_mm'][0]:.3g} mm region", **meta)
