@@ -2,11 +2,11 @@
 
 A mask renderer fills this template with reflectance data: for film sample ``(row, col)``
 of dimple ``m`` it looks up the reflectance function of that dimple's image position at the
-sample's primary lighting direction (and may use the echo direction to compensate, as in the
-seed's Sec. 9.2).
+sample's primary lighting direction (and may use the echo direction to compensate, as in
+Sec. 9.2 of the paper, Printing Reflectance Functions).
 
 All dimples of a design are identical and the optics is the same for each, so the template
-stores one local ``N x N`` grid (default 32 x 32, the seed's mask resolution) plus the dimple
+stores one local ``N x N`` grid (default 32 x 32, the paper's mask resolution) plus the dimple
 centres; the part position of sample ``(row, col)`` of dimple ``m`` is
 ``centers_mm[m] + local_xy_mm[row, col]``. Mask coordinates are part coordinates seen from
 above (x to the right, y up); row 0 is the top (+y) edge of the dimple's square, column 0
@@ -36,7 +36,7 @@ from ..optics import Film, echo_map, lighting_coverage_deg, max_echo_deviation
 __all__ = ["DEFAULT_SAMPLES", "FORMAT_VERSION", "mask_template", "write_mask_template",
            "read_mask_template"]
 
-#: the seed's mask: 32 x 32 samples per dimple (Sec. 11)
+#: the paper's printed mask: 32 x 32 samples per dimple (its Sec. 11)
 DEFAULT_SAMPLES = 32
 FORMAT_VERSION = 1
 #: any fixed date works; zip cannot store dates before 1980
@@ -148,6 +148,7 @@ def _description(design: Design, arrays: dict[str, np.ndarray], film: Film, npz_
         "pixel_mm": float(arrays["pixel_mm"]),
         "dimple_diameter_mm": design.dimple_diameter_mm,
         "dimple_count": int(len(arrays["centers_mm"])),
+        # the text is part of the file's bytes: "seed" is the paper, Printing Reflectance Functions
         "view": "normal to the plate (seed Sec. 6); directions are unit vectors towards the light",
         "frame": ("part coordinates seen from above: x right, y up, z up out of the plate "
                   "(the substrate: concave metalised dimples; a master's optics is that of the "

@@ -1,6 +1,6 @@
 """Reference cross-sections of a built design, as a profilometer would record them.
 
-A reference is the analytic surface (:func:`substrate.surface.surface_height`) sampled
+A reference is the analytic surface (:func:`substrate.model.surface.surface_height`) sampled
 along a straight line in plan, with heights relative to the land (the plate top)::
 
       master:     __/~~\\__/~~\\__       z >= 0: caps stand on the land
@@ -30,6 +30,7 @@ from ..io import atomic_write_text
 from ..model.constants import TOL
 from ..model.design import Design
 from ..model.polarity import Polarity
+from ..model.surface import surface_height
 
 __all__ = [
     "DEFAULT_STEP_MM",
@@ -337,8 +338,6 @@ def reference_profile(
     tip_radius_um: float | None = None,
 ) -> ReferenceProfile:
     """Sample the design's surface along ``line`` every ``step_mm`` (heights in um, land = 0)."""
-    from ..model.surface import surface_height
-
     pol = Polarity.parse(polarity or design.polarity).value
     if not (math.isfinite(step_mm) and step_mm >= MIN_STEP_MM):
         raise OptionError(f"step={step_mm * 1e3:g} um must be >= {MIN_STEP_MM * 1e3:g} um")
