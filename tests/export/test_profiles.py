@@ -14,6 +14,7 @@ from substrate.export.profiles import (
     point_line,
     reference_profile,
     tip_dilate,
+    write_reference_csv,
 )
 from substrate.metrology.scan import read_scan
 from substrate.pipeline import BuildContext
@@ -123,8 +124,6 @@ def test_csv_has_header_lines_and_reads_back_as_a_scan(tmp_path):
     d = small()
     line = lattice_line(d, "row_60")
     prof = reference_profile(d, line, polarity="substrate", step_mm=0.002, tip_radius_um=2.5)
-    from substrate.export.profiles import write_reference_csv
-
     p = write_reference_csv(tmp_path / "ref.csv", prof)
     text = p.read_text()
     head = [ln for ln in text.splitlines() if ln.startswith("#")]

@@ -1,0 +1,113 @@
+"""The spec sheet of a small package built by the stages in tmp_path: the derived numbers in
+the PDF (a real PDF reader, pypdf) and the JSON, the sha256 of every earlier file, and a real
+render (pypdfium2) that repeats to the byte."""
+
+import hashlib
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from substrate.export.spec_sheet import spec_data, write_spec_pdf
+from substrate.pipeline import BuildContext, BuildOptions
+from substrate.pipeline.stages import stage_centers, stage_heightmaps, stage_spec_sheet
+
+
+@pytest.fixture(scope="module")
+def package(tmp_path_factory, small_design):
+    """Centres, height maps and the spec sheet of the small design, as the build runs them."""
+    out = tmp_path_factory.mktemp("pkg")
+    ctx = BuildContext(design=small_design(), out_dir=out,
+                       options=BuildOptions(heightmap_pixel_um=20.0))
+    ctx.extra["fiducials"] = [
+        {"id": "F1", "kind": "cross", "x_mm": 0.5, "y_mm": 0.5, "size_mm": 0.4},
+        {"id": "F2", "kind": "cross", "x_mm": 7.5, "y_mm": 0.5, "size_mm": 0.4},
+    ]
+    for fn in (stage_centers, stage_heightmaps, stage_spec_sheet):
+        fn(ctx)
+    return ctx
+
+
+@pytest.fixture(scope="module")
+def expected_numbers(small_design, cap, hex_centres) -> dict[str, str]:
+    d = small_design()
+    fill = math.pi * cap.d_mm**2 / (2 * math.sqrt(3) * cap.pitch_mm**2)
+    return {
+        "fill factor": f"{fill:.4f}",
+        "dimple count": str(len(hex_centres(d))),
+        "radius of curvature": f"{cap.r_mm:.4f} mm",
+        "sag": f"{cap.h_mm * 1e3:.2f} um",
+        "pitch": f"{cap.pitch_mm:g} mm",
+        "lens diameter": f"{cap.d_mm:g} mm",
+        "land": f"{(cap.pitch_mm - cap.d_mm) * 1e3:.4g} um",
+        "lighting coverage": f"{2 * cap.theta_deg:g} deg",
+        "subtended angle": f"{cap.theta_deg:g} deg",
+    }
+
+
+def pdf_text(path: Path) -> str:
+    from pypdf import PdfReader
+
+    return "\n".join(page.extract_text() for page in PdfReader(path).pages)
+
+
+def test_spec_sheet_pdf_has_the_derived_numbers(package, expected_numbers, small_design):
+    pdf = package.out_dir / package.artifacts["spec_sheet_pdf"]["path"]
+    text = pdf_text(pdf)
+    for what, value in expected_numbers.items():
+        assert value in text, f"{what} {value!r} not in the PDF text"
+    for word in ("Tolerances", "Polarity and replication", "first replica", "second replica",
+                 "Datum", "Fill factor", "Dimple count", "F1", "F2"):
+        assert word in text
+    t = small_design().tolerances
+    for v in (f"+/- {t.sag_um:g} um", f"+/- {t.pitch_um:g} um", f"<= {t.form_rms_um:g} um",
+              f"+/- {t.radius_pct:g} %"):
+        assert v in text
+
+
+def test_spec_sheet_lists_every_earlier_file_with_its_sha256(package):
+    text = pdf_text(package.out_dir / package.artifacts["spec_sheet_pdf"]["path"])
+    js = json.loads((package.out_dir / package.artifacts["spec_sheet_json"]["path"]).read_text())
+    listed = {f["path"]: f["sha256"] for f in js["files"]}
+    others = {r: a for r, a in package.artifacts.items() if not r.startswith("spec_sheet")}
+    assert set(listed) == {a["path"] for a in others.values()}
+    for a in others.values():
+        digest = hashlib.sha256((package.out_dir / a["path"]).read_bytes()).hexdigest()
+        assert listed[a["path"]] == digest
+        assert digest in text.replace("\n", "")
+
+
+def test_spec_sheet_json_carries_the_same_numbers(package, small_design, cap, hex_centres):
+    js = json.loads((package.out_dir / package.artifacts["spec_sheet_json"]["path"]).read_text())
+    la = js["lens_array"]
+    assert la["radius_of_curvature_mm"] == pytest.approx(cap.r_mm, rel=1e-12)
+    assert la["sag_um"] == pytest.approx(cap.h_mm * 1e3, rel=1e-12)
+    assert la["fill_factor"] == pytest.approx(math.pi / (2 * math.sqrt(3) * cap.pitch_mm**2),
+                                              rel=1e-12)
+    assert la["dimple_count"] == len(hex_centres(small_design()))
+    assert js["lighting"]["lighting_coverage_deg"] == pytest.approx(2 * cap.theta_deg)
+    assert js["tolerances"]["sag_um"] == small_design().tolerances.sag_um
+    gens = [r["generation"] for r in js["replication"]]
+    assert gens == ["master", "first replica", "second replica"]
+    assert js["height_maps"]["heightmap_png"]["pixel_um"] == 20.0
+    assert [f["id"] for f in js["fiducials"]] == ["F1", "F2"]
+
+
+def test_spec_sheet_pdf_renders_and_repeats_exactly(package, tmp_path):
+    import pypdfium2 as pdfium
+
+    pdf = package.out_dir / package.artifacts["spec_sheet_pdf"]["path"]
+    doc = pdfium.PdfDocument(str(pdf))
+    assert len(doc) == 2
+    w, h = doc[0].get_size()
+    assert (round(w), round(h)) == (595, 842)  # A4 in points
+    img = np.asarray(doc[0].render(scale=0.5).to_pil().convert("L"), float)
+    assert (img < 128).mean() > 0.01  # there is a drawing on the page
+    doc.close()
+    data = spec_data(package.design, {r: a for r, a in package.artifacts.items()
+                                      if not r.startswith("spec_sheet")},
+                     fiducials=package.extra["fiducials"], polarities=package.polarities)
+    again = write_spec_pdf(package.design, data, tmp_path / "again.pdf")
+    assert again.read_bytes() == pdf.read_bytes()

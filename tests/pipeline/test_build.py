@@ -1,0 +1,121 @@
+"""The build itself: stage order, the manifest and its entries, the command line's refusals,
+and a failed build that leaves no partial file."""
+
+import hashlib
+import json
+import math
+
+import pytest
+
+from substrate import Design, preset
+from substrate.errors import ExportError
+from substrate.pipeline import STAGES, BuildContext, BuildOptions
+from substrate.pipeline import builder as build_mod
+from substrate.pipeline.stages import stage_centers, stage_heightmaps, stage_spec_sheet
+
+D_MM, THETA_DEG, PITCH_MM = 1.0, 70.0, 1.05
+R_MM = D_MM / 2 / math.sin(math.radians(THETA_DEG) / 2)  # radius of curvature
+H_MM = R_MM * (1 - math.cos(math.radians(THETA_DEG) / 2))  # sag
+
+
+def small(**kw) -> Design:
+    fields = dict(name="pkg", dimple_diameter_mm=D_MM, subtended_angle_deg=THETA_DEG,
+                  pitch_mm=PITCH_MM, size_mm=(8.0, 8.4), margin_mm=1.0, base_thickness_mm=2.0,
+                  fiducial_kind="none")
+    fields.update(kw)
+    return Design(**fields)
+
+
+@pytest.fixture(scope="module")
+def package(tmp_path_factory):
+    """Centres, height maps and the spec sheet of the small design, as the build runs them."""
+    out = tmp_path_factory.mktemp("pkg")
+    ctx = BuildContext(design=small(), out_dir=out, options=BuildOptions(heightmap_pixel_um=20.0))
+    ctx.extra["fiducials"] = [
+        {"id": "F1", "kind": "cross", "x_mm": 0.5, "y_mm": 0.5, "size_mm": 0.4},
+        {"id": "F2", "kind": "cross", "x_mm": 7.5, "y_mm": 0.5, "size_mm": 0.4},
+    ]
+    for fn in (stage_centers, stage_heightmaps, stage_spec_sheet):
+        fn(ctx)
+    return ctx
+
+
+def test_order_package_stages_are_registered_and_the_spec_sheet_is_last():
+    names = [n for n, _ in STAGES]
+    assert {"height maps", "previews", "spec sheet"} <= set(names)
+    assert names[-1] == "spec sheet"
+
+
+def test_manifest_meta_records_pixel_size_and_height_scale(package):
+    a = package.artifacts
+    assert a["heightmap_png"]["pixel_um"] == 20.0
+    assert a["heightmap_png"]["height_um_per_level"] == pytest.approx(H_MM * 1e3 / 65535)
+    assert a["zemax_grid_sag"]["units"] == "mm" and "region" in a["zemax_grid_sag"]
+    assert a["sag_xyz"]["units"] == "um" and a["sag_xyz"]["pixel_um"] == 20.0
+
+
+def test_failed_build_leaves_no_partial_file(tmp_path, monkeypatch):
+    def boom(ctx):
+        raise ExportError("disk full (simulated)")
+
+    monkeypatch.setattr(build_mod, "STAGES", (*build_mod.STAGES[:1], ("boom", boom)))
+    out = tmp_path / "o"
+    design = preset("1.0mm").replace(size_mm=(16.0, 14.0), margin_mm=4.0, fiducial_kind="none")
+    with pytest.raises(ExportError):
+        build_mod.build(design, out)
+    assert not (out / "manifest.json").exists()
+    assert not list(out.glob("*.part"))
+
+
+def test_cli_build_writes_manifest_roles(tmp_path, run_cli, analytic_cap):
+    out = tmp_path / "o"
+    r = run_cli("build", "--preset", "1.0mm", "--size", "14x13", "--fiducial-kind", "none",
+                "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    man = json.loads((out / "manifest.json").read_text())
+    for role in ("master_step", "master_stl", "substrate_step", "substrate_stl",
+                 "dimple_centers_csv"):
+        a = man["artifacts"][role]
+        assert hashlib.sha256((out / a["path"]).read_bytes()).hexdigest() == a["sha256"]
+    assert man["derived"]["dimple_count"] > 0
+    assert man["derived"]["sphere_radius_mm"] == pytest.approx(analytic_cap(1.0)[0])
+    assert man["design"]["dimple_diameter_mm"] == 1.0
+    csv = (out / man["artifacts"]["dimple_centers_csv"]["path"]).read_text().splitlines()
+    assert csv[0] == "x_mm,y_mm" and len(csv) == 1 + man["derived"]["dimple_count"]
+
+
+def test_cli_build_only_asked_formats_and_polarity(tmp_path, run_cli):
+    out = tmp_path / "o"
+    r = run_cli("build", "--preset", "2.3mm", "--size", "20x20", "--fiducial-kind", "none",
+                "--polarity", "substrate", "--formats", "step", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    roles = json.loads((out / "manifest.json").read_text())["artifacts"]
+    assert "substrate_step" in roles and "substrate_stl" not in roles
+    assert "master_step" not in roles
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["build", "--size=-5x10"], "size_mm width=-5.0"),
+    (["build", "--size", "3x3"], "too small for one dimple"),
+    (["build", "--size", "20x20"], "too small for fiducial_kind='cross'"),
+    (["build", "--pitch", "0.5"], "pitch_mm=0.5 must be >= dimple_diameter_mm=1"),
+    (["build", "--stl-tolerance-um", "0"], "stl-tolerance-um=0 must be > 0"),
+    (["build", "--formats", "iges"], "formats=iges"),
+    (["spec", "--diameter", "1.0", "--angle", "190"], "angle_deg=190"),
+    (["spec", "--diameter", "1.0", "--angle", "70", "--sag", "0.05"], "do not describe one cap"),
+])
+def test_cli_bad_input_one_line_exit_2(tmp_path, args, needle, run_cli):
+    out = tmp_path / "o"
+    r = run_cli(*args, *(["--out", str(out)] if args[0] == "build" else []))
+    assert r.returncode == 2
+    assert needle in r.stderr
+    assert "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_cli_unknown_design_key_exit_2(tmp_path, run_cli):
+    f = tmp_path / "d.toml"
+    f.write_text('dimple_diameter_mm = 1.0\npitch_mm = 1.05\nsize_mm = [20, 20]\nwidth = 3\n')
+    r = run_cli("build", str(f), "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and "unknown key 'width'" in r.stderr and "Traceback" not in r.stderr
