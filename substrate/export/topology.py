@@ -38,7 +38,8 @@ __all__ = ["Topology", "topology"]
 
 @dataclass(frozen=True, eq=False)
 class Topology:
-    design: Design
+    """The face layout of a plate top (see the module doc), arrays in lattice order."""
+
     centers: np.ndarray  # (N, 2)
     directions: np.ndarray  # (6, 2) unit vectors to neighbour k
     nb: np.ndarray  # (N, 6) effective neighbours (edges that bound a land triangle), -1 none
@@ -174,8 +175,8 @@ def topology(design: Design, *, mirror: bool = False) -> Topology:
         idx = np.nonzero(sector[:, k])[0]
         tp.append(idx)
         tk.append(np.full(len(idx), k))
-    tri_p = np.concatenate(tp) if tp else np.zeros(0, np.int64)
-    tri_k = np.concatenate(tk) if tk else np.zeros(0, np.int64)
+    tri_p = np.concatenate(tp)
+    tri_k = np.concatenate(tk)
     arc_face = np.full((n, 6), -1, np.int64)
     if len(tri_p):
         t = np.arange(len(tri_p))
@@ -194,7 +195,7 @@ def topology(design: Design, *, mirror: bool = False) -> Topology:
         seg_id[seg_i, seg_k] = sidx
         seg_id[nb[seg_i, seg_k], seg_k + 3] = sidx
     return Topology(
-        design=design, centers=lat.centers, directions=dirs, nb=nb, touching=touching,
+        centers=lat.centers, directions=dirs, nb=nb, touching=touching,
         vid=vid, vertex_xy=vertex_xy, tri_p=tri_p, tri_k=tri_k, arc_face=arc_face,
         seg_i=seg_i.astype(np.int64), seg_k=seg_k.astype(np.int64), seg_id=seg_id,
     )
