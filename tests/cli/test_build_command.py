@@ -19,12 +19,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-pytestmark = [
-    pytest.mark.slow,
-    pytest.mark.skipif(not (ROOT / "substrate/export/step.py").exists(),
-                       reason="the CAD stage (substrate/export/step.py) is not there yet"),
-]
+pytestmark = pytest.mark.slow
 
 DESIGN_TOML = """\
 name = "pkgtest"

@@ -36,13 +36,6 @@ R_MM = D_MM / 2 / math.sin(math.radians(THETA_DEG) / 2)
 H_MM = R_MM * (1 - math.cos(math.radians(THETA_DEG) / 2))
 
 
-def _analytic_cap(d_mm, theta_deg=70.0):
-    half = math.radians(theta_deg) / 2
-    R = d_mm / 2 / math.sin(half)
-    h = R * (1 - math.cos(half))
-    return R, h, math.pi * h * h * (3 * R - h) / 3
-
-
 def _cad_design(case, name="1.0mm"):
     return preset(name).replace(**{**SMALL, **CASES[case]})
 
@@ -152,12 +145,6 @@ def case(request):
 def cad_design():
     """``cad_design(case, name="1.0mm")``: the small CAD plate in one of the CASES layouts."""
     return _cad_design
-
-
-@pytest.fixture(scope="session")
-def analytic_cap():
-    """``analytic_cap(d_mm, theta_deg=70.0)``: (R, h, cap volume) from the formulas."""
-    return _analytic_cap
 
 
 @pytest.fixture(scope="session")

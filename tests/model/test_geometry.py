@@ -1,4 +1,4 @@
-"""The cap solver and the presets, against the analytic formulas and the seed."""
+"""The cap solver and the presets, against the analytic_cap formulas and the seed."""
 
 import math
 
@@ -11,9 +11,9 @@ from substrate.errors import ContradictionError
 @pytest.mark.parametrize(
     "name,d,R_seed,sag_um_seed", [("1.0mm", 1.0, 0.8717, 157.6), ("2.3mm", 2.3, 2.005, 362.6)]
 )
-def test_presets_match_seed_numbers(name, d, R_seed, sag_um_seed, analytic):
+def test_presets_match_seed_numbers(name, d, R_seed, sag_um_seed, analytic_cap):
     des = preset(name)
-    R, h = analytic(d, 70)
+    R, h, _ = analytic_cap(d, 70)
     assert des.dimple_diameter_mm == d and des.subtended_angle_deg == 70
     assert des.cap.radius_mm == pytest.approx(R, rel=1e-12)
     assert des.cap.sag_mm == pytest.approx(h, rel=1e-12)
@@ -38,8 +38,8 @@ def test_presets_match_seed_numbers(name, d, R_seed, sag_um_seed, analytic):
         ("sag_mm", "angle_deg"),
     ],
 )
-def test_solver_any_two(pair, analytic):
-    R, h = analytic(1.0, 70)
+def test_solver_any_two(pair, analytic_cap):
+    R, h, _ = analytic_cap(1.0, 70)
     truth = {"diameter_mm": 1.0, "angle_deg": 70.0, "radius_mm": R, "sag_mm": h}
     cap = solve_cap(**{k: truth[k] for k in pair})
     assert cap.diameter_mm == pytest.approx(1.0, rel=1e-9)
@@ -48,8 +48,8 @@ def test_solver_any_two(pair, analytic):
     assert cap.sag_mm == pytest.approx(h, rel=1e-9)
 
 
-def test_solver_consistent_three_and_four(analytic):
-    R, h = analytic(2.3, 70)
+def test_solver_consistent_three_and_four(analytic_cap):
+    R, h, _ = analytic_cap(2.3, 70)
     assert solve_cap(
         diameter_mm=2.3, angle_deg=70, sag_mm=h, radius_mm=R
     ).radius_mm == pytest.approx(R)

@@ -1,4 +1,4 @@
-"""The one analytic surface against the sphere equation."""
+"""The one analytic_cap surface against the sphere equation."""
 
 import numpy as np
 import pytest
@@ -7,8 +7,8 @@ from substrate import preset
 
 
 @pytest.mark.parametrize("angle", [0, 90])
-def test_surface_height_matches_sphere_equation(angle, analytic):
-    """The analytic surface against a brute-force nearest centre and the sphere equation."""
+def test_surface_height_matches_sphere_equation(angle, analytic_cap):
+    """The analytic_cap surface against a brute-force nearest centre and the sphere equation."""
     from scipy.spatial import cKDTree
 
     from substrate.model.surface import surface_height
@@ -17,7 +17,7 @@ def test_surface_height_matches_sphere_equation(angle, analytic):
     rng = np.random.default_rng(3)
     pts = rng.random((20000, 2)) * np.array(d.size_mm)
     dist, _ = cKDTree(d.lattice.centers).query(pts)
-    R, h = analytic(1.0, 70)
+    R, h, _ = analytic_cap(1.0, 70)
     cap = np.where(dist < 0.5, np.sqrt(np.maximum(R * R - dist * dist, 0)) - (R - h), 0.0)
     for pol, s in (("master", 1), ("substrate", -1)):
         z = surface_height(d, pts[:, 0], pts[:, 1], pol)
