@@ -17,33 +17,56 @@ from substrate.optics import (
 
 PRESETS = ("1.0mm", "2.3mm")
 SEED_ECHO_DEG = 12.9  # seed Fig. 6 / Sec. 8, 70 deg caps, film at the rim
-SEED_COVERAGE_DEG = 140.0  # seed Sec. 5: 70 deg caps answer 140 of 180 deg
-
-
 
 
 # -- command line ---------------------------------------------------------------------------
 @pytest.mark.parametrize("name", PRESETS)
 def test_cli_optics_json_and_plot(tmp_path, name):
     png = tmp_path / "echo.png"
-    r = subprocess.run([sys.executable, "-m", "substrate", "optics", "--preset", name, "--json",
-                        "--plot", str(png)], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "substrate",
+            "optics",
+            "--preset",
+            name,
+            "--json",
+            "--plot",
+            str(png),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    for k in ("lighting_coverage_deg", "max_echo_deviation_deg", "deg_per_percent_radius",
-              "deg_per_um_sag"):
+    for k in (
+        "lighting_coverage_deg",
+        "max_echo_deviation_deg",
+        "deg_per_percent_radius",
+        "deg_per_um_sag",
+    ):
         assert math.isfinite(out[k]), k
     assert abs(out["max_echo_deviation_deg"] - SEED_ECHO_DEG) <= 0.1
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_cli_optics_text_and_errors():
-    r = subprocess.run([sys.executable, "-m", "substrate", "optics", "--view-tilt", "10"],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "substrate", "optics", "--view-tilt", "10"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert "max echo deviation" in r.stdout and "12.86 deg" in r.stdout
-    bad = subprocess.run([sys.executable, "-m", "substrate", "optics", "--film-um", "-5"],
-                         capture_output=True, text=True, timeout=120)
+    bad = subprocess.run(
+        [sys.executable, "-m", "substrate", "optics", "--film-um", "-5"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert bad.returncode == 2
     assert bad.stderr.count("\n") == 1 and "thickness_mm" in bad.stderr
 

@@ -17,9 +17,6 @@ from substrate.optics import (
 
 PRESETS = ("1.0mm", "2.3mm")
 SEED_ECHO_DEG = 12.9  # seed Fig. 6 / Sec. 8, 70 deg caps, film at the rim
-SEED_COVERAGE_DEG = 140.0  # seed Sec. 5: 70 deg caps answer 140 of 180 deg
-
-
 
 
 # -- echo -------------------------------------------------------------------------------------

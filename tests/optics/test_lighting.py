@@ -17,10 +17,7 @@ from substrate.optics import (
 )
 
 PRESETS = ("1.0mm", "2.3mm")
-SEED_ECHO_DEG = 12.9  # seed Fig. 6 / Sec. 8, 70 deg caps, film at the rim
 SEED_COVERAGE_DEG = 140.0  # seed Sec. 5: 70 deg caps answer 140 of 180 deg
-
-
 
 
 def _deg(a, b):
@@ -45,10 +42,14 @@ def test_reflection_law_on_random_points(name):
     cx, cy = d.lattice.centers[len(d.lattice) // 2]
     # normal of the analytic surface model by central differences (independent of optics)
     h = 1e-6
-    zx = (surface_height(d, cx + x + h, cy + y, "substrate")
-          - surface_height(d, cx + x - h, cy + y, "substrate")) / (2 * h)
-    zy = (surface_height(d, cx + x, cy + y + h, "substrate")
-          - surface_height(d, cx + x, cy + y - h, "substrate")) / (2 * h)
+    zx = (
+        surface_height(d, cx + x + h, cy + y, "substrate")
+        - surface_height(d, cx + x - h, cy + y, "substrate")
+    ) / (2 * h)
+    zy = (
+        surface_height(d, cx + x, cy + y + h, "substrate")
+        - surface_height(d, cx + x, cy + y - h, "substrate")
+    ) / (2 * h)
     n = np.stack([-zx, -zy, np.ones_like(zx)], axis=-1)
     n /= np.linalg.norm(n, axis=-1, keepdims=True)
     for view in ([0, 0, 1], [0.3, -0.2, 0.93], [-0.1, 0.05, 1.0]):
@@ -84,8 +85,9 @@ def test_coverage_of_70deg_caps_is_140deg(name):
 
 
 def test_coverage_follows_the_subtended_angle():
-    d = Design(name="c50", dimple_diameter_mm=1.0, subtended_angle_deg=50.0, pitch_mm=1.1,
-               size_mm=(12, 12))
+    d = Design(
+        name="c50", dimple_diameter_mm=1.0, subtended_angle_deg=50.0, pitch_mm=1.1, size_mm=(12, 12)
+    )
     assert abs(coverage(d)["coverage_deg"] - 100.0) < 1e-6
 
 
@@ -102,16 +104,23 @@ def test_rotated_view_equals_seed_rotation_on_x0_slice(theta_deg):
     zs = -np.sqrt(cap.radius_mm**2 - y**2) / cap.radius_mm
     ys = y / cap.radius_mm
     l = np.stack([np.zeros_like(ys), 2 * ys * zs, 2 * zs**2 - 1], axis=-1)
-    r_minus = np.array([[1, 0, 0], [0, math.cos(th), -math.sin(th)],
-                        [0, math.sin(th), math.cos(th)]])
+    r_minus = np.array(
+        [[1, 0, 0], [0, math.cos(th), -math.sin(th)], [0, math.sin(th), math.cos(th)]]
+    )
     np.testing.assert_allclose(lr, l @ r_minus.T, atol=1e-12)
     # and Eq. 7 itself everywhere on the cap
     xs, ys2 = _random_cap_xy(d, 100, np.random.default_rng(2))
     s = np.stack([xs, ys2, -np.sqrt(cap.radius_mm**2 - xs**2 - ys2**2)], axis=-1) / cap.radius_mm
     X, Y, Z = s.T
     c, sn = math.cos(th), math.sin(th)
-    eq7 = np.stack([2 * X * Z * c + 2 * X * Y * sn, 2 * Y * Z * c + sn * (2 * Y**2 - 1),
-                    c * (2 * Z**2 - 1) + 2 * Y * Z * sn], axis=-1)
+    eq7 = np.stack(
+        [
+            2 * X * Z * c + 2 * X * Y * sn,
+            2 * Y * Z * c + sn * (2 * Y**2 - 1),
+            c * (2 * Z**2 - 1) + 2 * Y * Z * sn,
+        ],
+        axis=-1,
+    )
     np.testing.assert_allclose(lighting_map(d, xs, ys2, w).direction, eq7, atol=1e-12)
 
 

@@ -16,10 +16,6 @@ from substrate.optics import (
 )
 
 PRESETS = ("1.0mm", "2.3mm")
-SEED_ECHO_DEG = 12.9  # seed Fig. 6 / Sec. 8, 70 deg caps, film at the rim
-SEED_COVERAGE_DEG = 140.0  # seed Sec. 5: 70 deg caps answer 140 of 180 deg
-
-
 
 
 # -- sensitivity ------------------------------------------------------------------------------
@@ -36,11 +32,13 @@ def test_sensitivity_against_cap_formulas(name):
     assert s["max_deg"] == pytest.approx(expect, rel=1e-6)
     assert 0 < s["rms_deg"] < s["max_deg"]
     # sag at the design rim: subtended angle 4 atan(h / a)
-    per_um = max(abs(math.degrees(4 * (math.atan((h + e) / a) - math.atan(h / a))))
-                 for e in (1e-3, -1e-3))
+    per_um = max(
+        abs(math.degrees(4 * (math.atan((h + e) / a) - math.atan(h / a)))) for e in (1e-3, -1e-3)
+    )
     assert deg_per_um_sag(d) == pytest.approx(per_um, rel=1e-6)
-    per_pct = max(abs(math.degrees(2 * math.asin(a / (f * r)) - 2 * math.asin(a / r)))
-                  for f in (1.01, 0.99))
+    per_pct = max(
+        abs(math.degrees(2 * math.asin(a / (f * r)) - 2 * math.asin(a / r))) for f in (1.01, 0.99)
+    )
     assert deg_per_percent_radius(d) == pytest.approx(per_pct, rel=1e-6)
 
 
