@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import DesignError
+from ..io import atomic_write_text
 from .constants import TOL
 from .geometry import Cap
 from .lattice import Lattice, hex_lattice
@@ -330,13 +331,7 @@ class Design:
     def from_dict(cls, data: dict[str, Any], *, source: str = "design") -> Design:
         if not isinstance(data, dict):
             raise DesignError(f"{source}: a design must be a table of fields")
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise DesignError(
-                f"{source}: unknown key {', '.join(map(repr, unknown))}; "
-                f"known keys are {', '.join(sorted(names))}"
-            )
+        _refuse_unknown_keys(data, cls, source, repr)
         data = dict(data)
         if "dimple_diameter_mm" not in data:
             raise DesignError(f"{source}: dimple_diameter_mm is required")
@@ -348,8 +343,6 @@ class Design:
 
     def save(self, path: str | Path) -> Path:
         """Write the design file; ``.json`` for JSON, anything else TOML."""
-        from ..io import atomic_write_text
-
         path = Path(path)
         if path.suffix.lower() == ".json":
             text = json.dumps(self.to_dict(), indent=2) + "\n"
@@ -358,18 +351,23 @@ class Design:
         return atomic_write_text(path, text)
 
 
+def _refuse_unknown_keys(data: dict, cls: type, source: str, show) -> None:
+    """A design file's table may hold only the fields of ``cls``."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise DesignError(
+            f"{source}: unknown key {', '.join(show(k) for k in unknown)}; "
+            f"known keys are {', '.join(sorted(names))}"
+        )
+
+
 def _tolerances_from(v: Any, *, source: str = "design") -> Tolerances:
     if isinstance(v, Tolerances):
         return v
     if not isinstance(v, dict):
         raise DesignError(f"{source}: tolerances must be a table")
-    names = {f.name for f in dataclasses.fields(Tolerances)}
-    unknown = sorted(set(v) - names)
-    if unknown:
-        raise DesignError(
-            f"{source}: unknown key {', '.join('tolerances.' + u for u in unknown)}; "
-            f"known keys are {', '.join(sorted(names))}"
-        )
+    _refuse_unknown_keys(v, Tolerances, source, lambda k: f"tolerances.{k}")
     return Tolerances(**v)
 
 
