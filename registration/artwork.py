@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from substrate.io import atomic_write_bytes, atomic_write_text
+from substrate.io import atomic_path, atomic_write_bytes, atomic_write_text
 
 from .fiducials import circle_polygon
 
@@ -440,7 +440,6 @@ def _dxf_circles(centres: np.ndarray, r: tuple[float, float], layer: str, handle
 
 def write_gds(art: Artwork, path: str | Path, cell_name: str = "MASK") -> Path:
     """GDSII (gdstk): user unit 1 mm, 1 nm grid; one layer number per artwork layer."""
-    import tempfile
 
     import gdstk
 
@@ -467,8 +466,6 @@ def write_gds(art: Artwork, path: str | Path, cell_name: str = "MASK") -> Path:
                                   tolerance=_GDS_CIRCLE_TOL_MM, layer=num))
             for c in centres.tolist():
                 cell.add(gdstk.Reference(tpl, tuple(c)))
-    with tempfile.TemporaryDirectory(dir=Path(path).parent) as tmp:
-        t = Path(tmp) / "mask.gds"
-        lib.write_gds(t, timestamp=_fixed_datetime())
-        data = t.read_bytes()
-    return atomic_write_bytes(path, data)
+    with atomic_path(path) as tmp:
+        lib.write_gds(str(tmp), timestamp=_fixed_datetime())
+    return Path(path)

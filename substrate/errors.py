@@ -21,7 +21,12 @@ class OptionError(SubstrateError, ValueError):
     """A command or build option breaks a rule (toner side, printer factor, sheet, format)."""
 
 
-class OutputExistsError(SubstrateError, FileExistsError):
+class OutputError(SubstrateError, OSError):
+    """An output place cannot be written: not a regular file or folder, no permission, no
+    space, or in use by another build."""
+
+
+class OutputExistsError(OutputError, FileExistsError):
     """The output folder holds files and overwriting was not asked for."""
 
 

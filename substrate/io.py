@@ -1,7 +1,10 @@
 """Atomic file output: write to a temporary file in the same folder, then rename into place.
 
 A reader (or a manifest) never sees a half-written file: until the rename the file does not
-exist under its name, and the rename is atomic on POSIX file systems.
+exist under its name, and the rename is atomic on POSIX file systems. Outputs go only to
+regular files or new names: a device, FIFO, socket or folder in the way is refused, never
+replaced. Temporaries are named ``.<name>.<random>.part``, so a build can find and remove the
+ones an interrupted run left.
 """
 
 from __future__ import annotations
@@ -9,29 +12,75 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import stat
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import BinaryIO
 
-__all__ = ["atomic_open", "atomic_write_bytes", "atomic_write_text", "sha256_file"]
+from .errors import OutputError
+
+__all__ = ["atomic_open", "atomic_path", "atomic_write_bytes", "atomic_write_text",
+           "check_output_target", "sha256_file", "TEMP_SUFFIX"]
+
+#: suffix of every temporary the writers leave while a file is being written
+TEMP_SUFFIX = ".part"
+
+_KINDS = ((stat.S_ISDIR, "folder"), (stat.S_ISCHR, "character device"),
+          (stat.S_ISBLK, "block device"), (stat.S_ISFIFO, "FIFO"), (stat.S_ISSOCK, "socket"))
+
+
+def _reason(e: OSError) -> str:
+    return e.strerror or type(e).__name__
+
+
+def check_output_target(path: str | Path) -> Path:
+    """``path`` if a file may be written there: a new name or a regular file.
+
+    Raises :class:`OutputError` naming the place and the reason otherwise.
+    """
+    path = Path(path)
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return path
+    except OSError as e:
+        raise OutputError(f"{path}: cannot write here ({_reason(e)})") from None
+    for test, kind in _KINDS:
+        if test(mode):
+            raise OutputError(f"{path}: is a {kind}; outputs go only to regular files or new "
+                              "names")
+    return path
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """A temporary path beside ``path`` for a writer that wants a file name (not a file
+    object); renamed to ``path`` if the block succeeds, removed otherwise."""
+    path = check_output_target(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMP_SUFFIX, dir=path.parent)
+        os.close(fd)
+    except OSError as e:
+        raise OutputError(f"{path}: cannot write here ({_reason(e)})") from None
+    try:
+        yield Path(tmp)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException as e:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        if isinstance(e, OSError) and not isinstance(e, OutputError):
+            raise OutputError(f"{path}: cannot write ({_reason(e)})") from None
+        raise
 
 
 @contextlib.contextmanager
 def atomic_open(path: str | Path) -> Iterator[BinaryIO]:
     """Open ``path`` for binary writing; the file appears only if the block succeeds."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            yield fh
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        yield fh
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:

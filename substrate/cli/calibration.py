@@ -10,7 +10,7 @@ from typing import Any
 from registration.artwork import write_dxf, write_gds, write_pdf, write_svg
 from registration.calibration import calibration_artwork, parse_sheet
 
-from ..pipeline import prepare_out_dir
+from ..pipeline import claim_out_dir
 from ..pipeline.context import artifact_entry
 from ..pipeline.manifest import tool_header, write_json_manifest
 from .common import EXIT_OK, print_artifacts
@@ -32,19 +32,18 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     sheet = parse_sheet(args.sheet)
     art, info = calibration_artwork(sheet, scale_x=args.scale_x, scale_y=args.scale_y)
-    prepare_out_dir(args.out, args.force)
-    artifacts = {}
-    what = f"calibration sheet {sheet[0]:g} x {sheet[1]:g} mm, bars {info['bars_mm']['x']} and " \
-           f"{info['bars_mm']['y']} mm"
-    writers = [("pdf", write_pdf), ("svg", write_svg), ("dxf", write_dxf)]
-    if args.gds:
-        writers.append(("gds", write_gds))
-    for ext, w in writers:
-        artifacts[f"calibration_{ext}"] = artifact_entry(
-            args.out, w(art, args.out / f"calibration.{ext}"),
-            f"{what}; print at 100 % / actual size")
-    write_json_manifest(args.out, {**tool_header(), "calibration": info,
-                                   "artifacts": dict(sorted(artifacts.items()))})
+    with claim_out_dir(args.out, force=args.force, stem="calibration") as out:
+        what = (f"calibration sheet {sheet[0]:g} x {sheet[1]:g} mm, bars {info['bars_mm']['x']} "
+                f"and {info['bars_mm']['y']} mm")
+        writers = [("pdf", write_pdf), ("svg", write_svg), ("dxf", write_dxf)]
+        if args.gds:
+            writers.append(("gds", write_gds))
+        artifacts = {}
+        for ext, w in writers:
+            artifacts[f"calibration_{ext}"] = artifact_entry(
+                out, w(art, out / f"calibration.{ext}"), f"{what}; print at 100 % / actual size")
+        write_json_manifest(out, {**tool_header(), "calibration": info,
+                                  "artifacts": dict(sorted(artifacts.items()))})
     print_artifacts(artifacts, 40)
     print(f"measure the bars, then: substrate mask --design DIR/manifest.json --scale-x F "
           f"--scale-y F --out DIR2 (F = {args.scale_x:g} x measured / drawn)")

@@ -45,6 +45,10 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INVALID
     except BrokenPipeError:  # e.g. piped into head
         return EXIT_OK
+    except OSError as e:  # a place the system refuses: one line, never exit 1 (a failed part)
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"substrate: error: {where}{e.strerror or e}", file=sys.stderr)
+        return EXIT_INVALID
     except KeyboardInterrupt:
         print("substrate: interrupted; no partial file was left under a final name",
               file=sys.stderr)

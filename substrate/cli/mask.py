@@ -14,7 +14,7 @@ from typing import Any
 
 from ..io import sha256_file
 from ..model.design import load_design
-from ..pipeline import BuildContext, BuildOptions, prepare_out_dir, write_manifest
+from ..pipeline import BuildContext, BuildOptions, claim_out_dir, write_manifest
 from ..pipeline.stages import stage_mask
 from .common import EXIT_OK, add_mask_args, mask_options, print_artifacts, progress
 
@@ -37,11 +37,12 @@ def run(args: argparse.Namespace) -> int:
     design = load_design(args.design)
     options = BuildOptions(polarities=(args.polarity,),
                            mask=mask_options(args, polarity=args.polarity))
-    prepare_out_dir(args.out, args.force)
-    ctx = BuildContext(design=design, out_dir=args.out, options=options, progress=progress)
-    stage_mask(ctx)
-    ctx.extra["source"] = {"design_file": str(args.design), "sha256": sha256_file(args.design)}
-    write_manifest(ctx)
+    with claim_out_dir(args.out, force=args.force, stem=design.name) as out:
+        ctx = BuildContext(design=design, out_dir=out, options=options, progress=progress)
+        stage_mask(ctx)
+        ctx.extra["source"] = {"design_file": str(args.design),
+                               "sha256": sha256_file(args.design)}
+        write_manifest(ctx)
     print_artifacts(ctx.artifacts, 40)
     print(f"{'manifest.json':40s} {'':>10s}  index of the above with sha256")
     return EXIT_OK

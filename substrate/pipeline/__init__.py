@@ -2,9 +2,10 @@
 
 from .builder import build
 from .context import BuildContext
-from .manifest import MANIFEST_NAME, manifest_dict, prepare_out_dir, write_manifest
+from .manifest import MANIFEST_NAME, manifest_dict, write_manifest
 from .options import FORMATS, BuildOptions
+from .outdir import claim_out_dir
 from .stages import STAGES
 
 __all__ = ["BuildContext", "BuildOptions", "FORMATS", "MANIFEST_NAME", "STAGES", "build",
-           "manifest_dict", "prepare_out_dir", "write_manifest"]
+           "claim_out_dir", "manifest_dict", "write_manifest"]

@@ -9,8 +9,9 @@ from pathlib import Path
 
 from ..model.design import Design
 from .context import BuildContext, no_progress
-from .manifest import prepare_out_dir, write_manifest
+from .manifest import write_manifest
 from .options import BuildOptions
+from .outdir import claim_out_dir
 from .stages import STAGES
 
 log = logging.getLogger(__name__)
@@ -39,14 +40,13 @@ def build(
     """
     options = options or BuildOptions()
     options.check(design)
-    out_dir = Path(out_dir)
-    prepare_out_dir(out_dir, force)
-    ctx = BuildContext(design=design, out_dir=out_dir, options=options, progress=progress)
-    for i, (name, fn) in enumerate(STAGES, 1):
-        progress(f"stage {i}/{len(STAGES)}: {name}")
-        t0 = time.perf_counter()
-        fn(ctx)
-        ctx.timings[name] = time.perf_counter() - t0
-        log.info("stage %s: %.2f s", name, ctx.timings[name])
-    write_manifest(ctx)
+    with claim_out_dir(out_dir, force=force, stem=design.name) as out:
+        ctx = BuildContext(design=design, out_dir=out, options=options, progress=progress)
+        for i, (name, fn) in enumerate(STAGES, 1):
+            progress(f"stage {i}/{len(STAGES)}: {name}")
+            t0 = time.perf_counter()
+            fn(ctx)
+            ctx.timings[name] = time.perf_counter() - t0
+            log.info("stage %s: %.2f s", name, ctx.timings[name])
+        write_manifest(ctx)
     return ctx

@@ -1,8 +1,9 @@
-"""The manifest that indexes an output folder, and the guard on that folder.
+"""The manifest that indexes an output folder.
 
 The manifest is written last, so a folder with a ``manifest.json`` has every file it lists
-complete; an existing manifest is removed before anything else is written, so an interrupted
-rebuild never leaves a stale index pointing at half-replaced files.
+complete; an existing manifest is removed before anything else is written (see
+:mod:`substrate.pipeline.outdir`), so an interrupted rebuild never leaves a stale index
+pointing at half-replaced files.
 """
 
 from __future__ import annotations
@@ -11,15 +12,14 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ..errors import OutputExistsError
 from ..io import atomic_write_text
 from ..version import __version__
 from .context import BuildContext
+from .outdir import MANIFEST_NAME
 
 __all__ = ["MANIFEST_NAME", "FRAMES", "tool_header", "manifest_dict", "write_manifest",
-           "write_json_manifest", "prepare_out_dir"]
+           "write_json_manifest"]
 
-MANIFEST_NAME = "manifest.json"
 #: which file uses which coordinates (see substrate.model.surface.to_part_frame)
 FRAMES = {
     "part": ("mm from the plate's lower-left corner, x right, y up, seen from above the "
@@ -34,21 +34,6 @@ FRAMES = {
 def tool_header() -> dict[str, Any]:
     """The ``tool`` entry every manifest starts with."""
     return {"tool": {"name": "substrate", "version": __version__}}
-
-
-def prepare_out_dir(out_dir: Path, force: bool) -> None:
-    """Create ``out_dir``, or refuse a non-empty one unless ``force``; with ``force``, remove
-    the old manifest first and the temporaries of an interrupted build."""
-    out_dir = Path(out_dir)
-    if out_dir.exists() and any(out_dir.iterdir()):
-        if not force:
-            raise OutputExistsError(
-                f"output folder {out_dir} is not empty; pass --force to overwrite it")
-        # the old index goes first: it must not outlive the files it lists
-        (out_dir / MANIFEST_NAME).unlink(missing_ok=True)
-        for part in out_dir.glob(".*.part"):
-            part.unlink()
-    out_dir.mkdir(parents=True, exist_ok=True)
 
 
 def manifest_dict(ctx: BuildContext) -> dict[str, Any]:
