@@ -10,6 +10,7 @@ from typing import Any
 from ..errors import DesignError
 from ..model.design import DEFAULT_PRESET, PRESETS, Design, preset
 from ..model.geometry import Cap, solve_cap
+from ..model.limits import check_number
 from .common import EXIT_OK, size_arg
 
 _UNITS = {"_mm": "mm", "_um": "um", "_deg": "deg", "_mm3": "mm^3"}
@@ -96,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
         pitch = base.pitch_mm
     if pitch is None:
         pitch = cap.diameter_mm * 1.05
+    pitch = check_number("pitch_mm", pitch)
     out = {**_cap_numbers(cap, pitch), **_field_numbers(args, base, cap, pitch)}
     # 12 significant digits: 1.05 - 1.0 prints as 0.05, not 0.050000000000000044
     out = {k: float(f"{v:.12g}") if isinstance(v, float) else v for k, v in out.items()}

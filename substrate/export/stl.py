@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DesignError
+from ..errors import DesignError, OptionError
 from ..io import atomic_open
 from ..model.design import Design
 from ..model.polarity import Polarity
@@ -88,7 +88,7 @@ def cap_template(radius_mm: float, half_angle_rad: float, tol_mm: float,
     R, a = radius_mm, half_angle_rad
     r = R * math.sin(a)
     if tol_mm <= 0:
-        raise DesignError(f"STL tolerance {tol_mm} mm must be > 0")
+        raise OptionError(f"STL tolerance {tol_mm} mm must be > 0")
     # rim polygon sagitta <= tol (the gap between rim chord and rim circle)
     n_rim = 6 * max(1, math.ceil(math.pi / math.acos(max(-1.0, 1 - tol_mm / r)) / 6))
     s = math.sqrt(max(2 * R * tol_mm - tol_mm**2, 1e-30)) * 1.6  # start: edge ~ 1.6 rho_max
@@ -176,6 +176,21 @@ def _view(buf: np.ndarray, k: int, shape: tuple) -> np.ndarray:
     return v
 
 
+def check_stl_tolerance(design: Design, tol_mm: float) -> float:
+    """Refuse a chordal tolerance float32 coordinates cannot honour on this plate; returns
+    the part of the budget float32 rounding takes (mm)."""
+    w, h = design.size_mm
+    # float32 rounding of a coordinate as large as the plate: leave it out of the budget
+    largest = np.float32(max(w, h, design.base_thickness_mm))
+    slack = 2 * math.sqrt(3) * float(np.spacing(largest))
+    if tol_mm <= 2 * slack:
+        raise OptionError(
+            f"stl-tolerance-um={tol_mm * 1e3:g} must be > {2e3 * slack:.3g} um on a "
+            f"{w:g} x {h:g} mm plate (float32 STL coordinates)"
+        )
+    return slack
+
+
 class _Mesh:
     """The mesh of one polarity, produced in chunks of triangles (float32 vertices)."""
 
@@ -189,15 +204,7 @@ class _Mesh:
         self.topo = topology(design, mirror=mirror)
         self.sign = 1.0 if polarity == "master" else -1.0
         cap = design.cap
-        w, h = design.size_mm
-        # float32 rounding of a coordinate as large as the plate: leave it out of the budget
-        largest = np.float32(max(w, h, design.base_thickness_mm))
-        slack = 2 * math.sqrt(3) * float(np.spacing(largest))
-        if tol_mm <= 2 * slack:
-            raise DesignError(
-                f"stl-tolerance-um={tol_mm * 1e3:g} must be > {2e3 * slack:.3g} um on a "
-                f"{w:g} x {h:g} mm plate (float32 STL coordinates)"
-            )
+        slack = check_stl_tolerance(design, tol_mm)
         self.tol_eff = tol_mm - slack
         self.tpl = cap_template(cap.radius_mm, cap.half_angle_rad, self.tol_eff,
                                 math.radians(design.lattice_angle_deg))

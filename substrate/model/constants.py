@@ -16,3 +16,4 @@ class ToleranceModel:
 
 
 TOL = ToleranceModel()
+

@@ -21,24 +21,14 @@ from ..io import atomic_write_text
 from .constants import TOL
 from .geometry import Cap
 from .lattice import Lattice, hex_lattice
+from .limits import LIMITS, MAX_DESIGN_DIMPLES, check_number, show
 from .polarity import Polarity
 
 __all__ = ["Design", "Tolerances", "PRESETS", "DEFAULT_PRESET", "preset", "load_design",
            "parse_wxh"]
 
 FIDUCIAL_KINDS = ("cross", "dot", "none")
-_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,79}$")
-
-
-def _positive(name: str, v: Any, *, allow_zero: bool = False) -> float:
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise DesignError(f"{name}={v!r} must be a number") from None
-    if isinstance(v, bool) or not math.isfinite(f) or f < 0 or (f == 0 and not allow_zero):
-        rule = ">= 0" if allow_zero else "> 0"
-        raise DesignError(f"{name}={v!r} must be a finite number {rule}")
-    return f
+_NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,79}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -54,7 +44,7 @@ class Tolerances:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            v = _positive(f"tolerances.{f.name}", getattr(self, f.name))
+            v = check_number(f"tolerances.{f.name}", getattr(self, f.name))
             object.__setattr__(self, f.name, v)
 
 
@@ -115,15 +105,15 @@ class Design:
         object.__setattr__(self, name, value)  # frozen: fields are set once, here
 
     def _check_name(self) -> None:
-        if not isinstance(self.name, str) or not _NAME_RE.match(self.name):
+        if not isinstance(self.name, str) or not _NAME_RE.fullmatch(self.name):
             raise DesignError(
-                f"name={self.name!r} must be 1-80 characters of letters, digits, '.', '_' or '-' "
-                "(it names the output folder)"
+                f"name={show(self.name)} must be 1-80 characters of letters, digits, '.', '_' or "
+                "'-', starting with a letter or digit (it names the output folder)"
             )
 
     def _set_cap(self) -> None:
-        self._set("dimple_diameter_mm", _positive("dimple_diameter_mm", self.dimple_diameter_mm))
-        a = _positive("subtended_angle_deg", self.subtended_angle_deg)
+        self._set("dimple_diameter_mm", check_number("dimple_diameter_mm", self.dimple_diameter_mm))
+        a = check_number("subtended_angle_deg", self.subtended_angle_deg)
         if not a < 180:
             raise DesignError(
                 f"subtended_angle_deg={self.subtended_angle_deg!r} must be in (0, 180)")
@@ -134,16 +124,16 @@ class Design:
         if self.pitch_mm is None and self.land_mm is None:
             raise DesignError("give pitch_mm or land_mm (the gap between neighbouring rims)")
         if self.pitch_mm is not None:
-            p = _positive("pitch_mm", self.pitch_mm)
+            p = check_number("pitch_mm", self.pitch_mm)
             if self.land_mm is not None:
-                land = _positive("land_mm", self.land_mm, allow_zero=True)
+                land = check_number("land_mm", self.land_mm, allow_zero=True)
                 if abs(p - d - land) > TOL.length_mm:
                     raise DesignError(
                         f"pitch_mm={p} and land_mm={land} disagree: pitch must equal "
                         f"dimple_diameter_mm + land_mm = {d + land:g}; give only one"
                     )
         else:
-            p = d + _positive("land_mm", self.land_mm, allow_zero=True)
+            p = d + check_number("land_mm", self.land_mm, allow_zero=True)
         if p < d - TOL.length_mm:
             raise DesignError(
                 f"pitch_mm={p:g} must be >= dimple_diameter_mm={d:g}: overlapping caps "
@@ -156,8 +146,8 @@ class Design:
 
     def _set_plate(self) -> None:
         self._set("polarity", Polarity.parse(self.polarity).value)
-        self._set("margin_mm", _positive("margin_mm", self.margin_mm, allow_zero=True))
-        self._set("base_thickness_mm", _positive("base_thickness_mm", self.base_thickness_mm))
+        self._set("margin_mm", check_number("margin_mm", self.margin_mm, allow_zero=True))
+        self._set("base_thickness_mm", check_number("base_thickness_mm", self.base_thickness_mm))
         if self.lattice_angle_deg not in (0, 90) or isinstance(self.lattice_angle_deg, bool):
             raise DesignError(
                 f"lattice_angle_deg={self.lattice_angle_deg!r} must be 0 (rows along x) "
@@ -170,11 +160,11 @@ class Design:
             raise DesignError(
                 f"fiducial_kind={self.fiducial_kind!r} must be one of {', '.join(FIDUCIAL_KINDS)}"
             )
-        self._set("fiducial_size_mm", _positive("fiducial_size_mm", self.fiducial_size_mm))
-        self._set("fiducial_height_mm", _positive("fiducial_height_mm", self.fiducial_height_mm))
+        self._set("fiducial_size_mm", check_number("fiducial_size_mm", self.fiducial_size_mm))
+        self._set("fiducial_height_mm", check_number("fiducial_height_mm", self.fiducial_height_mm))
         if not isinstance(self.pin_holes, bool):
             raise DesignError(f"pin_holes={self.pin_holes!r} must be true or false")
-        self._set("pin_diameter_mm", _positive("pin_diameter_mm", self.pin_diameter_mm))
+        self._set("pin_diameter_mm", check_number("pin_diameter_mm", self.pin_diameter_mm))
 
     def _check_thickness(self) -> None:
         t, sag = self.base_thickness_mm, self.cap.sag_mm
@@ -182,6 +172,12 @@ class Design:
             raise DesignError(
                 f"base_thickness_mm={t:g} must be > sag {sag:.4f} mm so that the "
                 "substrate's dimples do not cut through the plate"
+            )
+        hf = self.fiducial_height_mm
+        if self.fiducial_kind != "none" and hf >= t - TOL.length_mm:
+            raise DesignError(
+                f"fiducial_height_mm={hf:g} must be < base_thickness_mm={t:g} so that the "
+                "substrate's recessed marks do not cut through the plate"
             )
 
     def _set_field(self) -> None:
@@ -192,15 +188,17 @@ class Design:
             try:
                 w, h = self.size_mm
             except (TypeError, ValueError):
-                raise DesignError(f"size_mm={self.size_mm!r} must be [width, height]") from None
-            self._set("size_mm", (_positive("size_mm width", w), _positive("size_mm height", h)))
+                raise DesignError(f"size_mm={show(self.size_mm)} must be [width, height]") from None
+            w, h = check_number("size_mm width", w), check_number("size_mm height", h)
+            self._set("size_mm", (w, h))
         else:
             if self.rows is None or self.columns is None:
                 raise DesignError("give size_mm = [width, height] or both rows and columns")
             for k in ("rows", "columns"):
                 v = getattr(self, k)
-                if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                    raise DesignError(f"{k}={v!r} must be a whole number >= 1")
+                lo, hi = LIMITS[k]
+                if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+                    raise DesignError(f"{k}={show(v)} must be a whole number in {lo} .. {hi}")
             self._set("size_mm", self._size_for(self.rows, self.columns))
         w, h = self.size_mm
         m, d = self.margin_mm, self.dimple_diameter_mm
@@ -209,6 +207,13 @@ class Design:
             raise DesignError(
                 f"size_mm={w:g}x{h:g} with margin_mm={m:g} leaves a {fw:g} x {fh:g} mm field, "
                 f"too small for one dimple of {d:g} mm"
+            )
+        p = self.pitch_mm
+        estimate = (fw / p + 1) * (fh / (p * math.sqrt(3) / 2) + 1)
+        if estimate > MAX_DESIGN_DIMPLES:
+            raise DesignError(
+                f"size_mm={w:g}x{h:g} at pitch_mm={p:g} holds about {estimate:.3g} dimples; "
+                f"a design holds at most {MAX_DESIGN_DIMPLES:,} (split the sheet into tiles)"
             )
 
     def _check_touching(self) -> None:

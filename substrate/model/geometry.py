@@ -29,6 +29,7 @@ from itertools import combinations
 
 from ..errors import ContradictionError, DesignError
 from .constants import TOL
+from .limits import check_number
 
 __all__ = ["Cap", "solve_cap", "QUANTITIES"]
 
@@ -214,6 +215,8 @@ def solve_cap(
     for (a, va), (b, vb) in combinations(given.items(), 2):
         pairs.append({"given": {a: va, b: vb}, "implies": _from_pair(a, va, b, vb)})
     first = pairs[0]["implies"]
+    check_number("dimple_diameter_mm", first["diameter_mm"])
+    check_number("subtended_angle_deg", first["angle_deg"])
     if all(_agree(first, p["implies"]) for p in pairs[1:]):
         return Cap(diameter_mm=first["diameter_mm"], angle_deg=first["angle_deg"])
     lines = []

@@ -5,10 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from registration.fiducials import place_fiducials
-from registration.mask import MaskOptions
+from registration.mask import MaskOptions, mask_artwork
 
 from ..errors import OptionError
 from ..export.heightmap import check_pixel_um
+from ..export.stl import check_stl_tolerance
 from ..model.constants import TOL
 from ..model.design import Design
 from ..model.polarity import POLARITIES, Polarity
@@ -47,15 +48,21 @@ class BuildOptions:
             raise OptionError(f"stl-tolerance-um={self.stl_tolerance_mm * 1e3:g} must be > 0")
 
     def check(self, design: Design) -> None:
-        """Refuse options the design cannot honour, and marks that do not fit."""
-        place_fiducials(design)  # raises DesignError naming the margin and the rule
+        """Refuse options the design cannot honour, and marks, text or meshes that do not fit:
+        every check a stage would make, run before the first file is written."""
+        fids = place_fiducials(design)  # raises DesignError naming the margin and the rule
         if self.stl_tolerance_mm < design.cap.sag_mm * 1e-5:
             raise OptionError(
                 f"stl-tolerance-um={self.stl_tolerance_mm * 1e3:g} must be >= "
                 f"{design.cap.sag_mm * 1e-2:.3g} um (1e-5 of the sag): finer meshes exceed "
                 "float32 STL"
             )
+        if "stl" in self.formats:
+            check_stl_tolerance(design, self.stl_tolerance_mm)
         check_pixel_um(design, self.heightmap_pixel_um)
+        m = self.mask
+        mask_artwork(design, fids, toner_side=m.toner_side, scale_x=m.scale_x,
+                     scale_y=m.scale_y, polarity=m.polarity, lattice=m.lattice)
 
     @property
     def shown_polarity(self) -> str:

@@ -10,7 +10,7 @@ from substrate import Design, DesignError, preset
     "kw,match",
     [
         (dict(dimple_diameter_mm=-1.0), "dimple_diameter_mm=-1.0 must be a finite number > 0"),
-        (dict(subtended_angle_deg=180.0), r"subtended_angle_deg=180.0 must be in \(0, 180\)"),
+        (dict(subtended_angle_deg=180.0), r"subtended_angle_deg=180.0 must be in 1 \.\. 179"),
         (dict(subtended_angle_deg=0.0), "subtended_angle_deg=0.0 must be a finite number > 0"),
         (dict(pitch_mm=0.9), "pitch_mm=0.9 must be >= dimple_diameter_mm=1"),
         (dict(size_mm=(-5.0, 10.0)), "size_mm width=-5.0 must be a finite number > 0"),
@@ -68,12 +68,12 @@ def test_land_and_rows_columns():
     [
         ("name", '""', "name='' must be"),
         ("dimple_diameter_mm", '"wide"', "dimple_diameter_mm='wide' must be a number"),
-        ("subtended_angle_deg", "200.0", "subtended_angle_deg=200.0 must be in (0, 180)"),
+        ("subtended_angle_deg", "200.0", "subtended_angle_deg=200.0 must be in 1 .. 179"),
         ("pitch_mm", "-1.0", "pitch_mm=-1.0 must be a finite number > 0"),
         ("land_mm", "-0.1", "land_mm=-0.1 must be a finite number >= 0"),
         ("polarity", '"mould"', "polarity='mould' must be one of master, substrate"),
         ("size_mm", "[50.0]", "size_mm=(50.0,) must be [width, height]"),
-        ("rows", "0", "rows=0 must be a whole number >= 1"),
+        ("rows", "0", "rows=0 must be a whole number in 1 .. 1000000"),
         ("margin_mm", "-2.0", "margin_mm=-2.0 must be a finite number >= 0"),
         ("base_thickness_mm", "0.1", "base_thickness_mm=0.1 must be > sag"),
         (
