@@ -34,6 +34,8 @@ __all__ = ["SHEETS", "parse_sheet", "calibration_artwork", "RULE_VERNIER_PITCH_M
 #: paper sizes (mm, portrait)
 SHEETS = {"a4": (210.0, 297.0), "a3": (297.0, 420.0), "letter": (215.9, 279.4),
           "legal": (215.9, 355.6)}
+#: the widest roll a wide-format printer takes is 1.6 m; a longer sheet is not printed at once
+MAX_SHEET_MM = 2000.0
 #: distance of the bars from the sheet edges (mm); printers do not print the outer 5 mm
 SHEET_MARGIN_MM = 15.0
 #: bars are a multiple of this long (mm), as long as the sheet allows
@@ -60,8 +62,9 @@ def parse_sheet(text: str) -> tuple[float, float]:
     except ValueError:
         raise OptionError(f"sheet={text!r} must be one of {', '.join(SHEETS)} or WIDTHxHEIGHT "
                           "in mm") from None
-    if not (math.isfinite(w) and math.isfinite(h) and w >= 60 and h >= 60):
-        raise OptionError(f"sheet={text!r} must be at least 60 x 60 mm")
+    if not (math.isfinite(w) and math.isfinite(h) and 60 <= w <= MAX_SHEET_MM
+            and 60 <= h <= MAX_SHEET_MM):
+        raise OptionError(f"sheet={text[:40]!r} must be 60 .. {MAX_SHEET_MM:g} mm on each side")
     return (w, h)
 
 

@@ -30,6 +30,8 @@ def register(sub: Any) -> None:
     p.add_argument("--heightmap-pixel-um", type=float, default=None, metavar="UM",
                    help="pixel pitch of the height map and sag tables (default 10 um)")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty output folder")
+    p.add_argument("--allow-large", action="store_true",
+                   help="build past the size caps (1,000,000 dimples, 8 GB STL, 4 GB STEP)")
     add_mask_args(p)
     p.set_defaults(func=run)
 
@@ -42,6 +44,7 @@ def options_from_args(args: argparse.Namespace) -> BuildOptions:
         stl_tolerance_mm=args.stl_tolerance_um * 1e-3,
         heightmap_pixel_um=args.heightmap_pixel_um,
         mask=mask_options(args),
+        allow_large=args.allow_large,
     )
 
 

@@ -6,8 +6,12 @@ Exit codes: 0 success, 1 a check found the part out of tolerance, 2 invalid inpu
 
 from __future__ import annotations
 
+import atexit
 import logging
+import os
+import shutil
 import sys
+import tempfile
 
 from ..errors import ContradictionError, SubstrateError
 from . import build, calibration, check, mask, optics, profile, spec
@@ -27,7 +31,18 @@ def make_parser() -> Parser:
     return parser
 
 
+def _private_caches() -> None:
+    """Keep the caches of matplotlib, fontconfig, ezdxf and Mesa's shader cache out of the
+    user's home: a temporary folder of this run (removed at exit), unless the user set them."""
+    tmp = tempfile.mkdtemp(prefix="substrate-cache-")
+    atexit.register(shutil.rmtree, tmp, True)
+    for var in ("MPLCONFIGDIR", "XDG_CACHE_HOME"):
+        os.environ.setdefault(var, tmp)
+    os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
+
+
 def main(argv: list[str] | None = None) -> int:
+    _private_caches()
     parser = make_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,

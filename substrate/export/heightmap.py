@@ -38,6 +38,8 @@ from ..model.surface import file_height
 from ..version import __version__
 from .sampling import (
     DEFAULT_PIXEL_UM,
+    MAX_TABLE_POINTS,
+    SAG_REGION_PITCHES,
     PixelGrid,
     checked_pixel_mm,
     frame_of,
@@ -214,7 +216,20 @@ def plate_pixel_um(design: Design, requested_um: float | None) -> tuple[float, s
     return um, note
 
 
+def table_pixel_um(design: Design, requested_um: float | None) -> tuple[float, str | None]:
+    """The sag tables' point pitch: the requested one, or the default coarsened in whole
+    micrometres until the two-pitch region fits :data:`MAX_TABLE_POINTS` (a large pitch)."""
+    if requested_um is not None:
+        return float(requested_um), None
+    side = SAG_REGION_PITCHES * design.pitch_mm
+    um = max(DEFAULT_PIXEL_UM, math.ceil(side * 1e3 / (math.sqrt(MAX_TABLE_POINTS) - 1)))
+    note = None if um == DEFAULT_PIXEL_UM else (
+        f"sag-table pitch {DEFAULT_PIXEL_UM:g} um coarsened to {um:g} um to keep the "
+        f"{side:g} mm region under {MAX_TABLE_POINTS:,} points")
+    return float(um), note
+
+
 def check_pixel_um(design: Design, requested_um: float | None) -> None:
     """Refuse a pixel pitch the build could not honour, before anything is written."""
     plate_pixel_um(design, requested_um)
-    region_grid(design, (DEFAULT_PIXEL_UM if requested_um is None else requested_um) * 1e-3)
+    region_grid(design, table_pixel_um(design, requested_um)[0] * 1e-3)

@@ -11,10 +11,13 @@ skips VTK's attempt to open an X display.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import logging
 import math
 import os
+import signal
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -98,9 +101,30 @@ def _surface_grid(pv, design: Design, x0, x1, y0, y1, n_long: int, polarity: str
     return top, sides
 
 
-def _render(pv, meshes: list[tuple[Any, dict]], camera: tuple, path: Path) -> Path:
-    from PIL import Image
+@contextlib.contextmanager
+def _interrupt_after():
+    """Hold Ctrl-C while VTK renders (an interrupt inside its C++ can crash the process) and
+    raise it when the render is done."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    hit: list[int] = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: hit.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+    if hit:
+        raise KeyboardInterrupt
 
+
+def _render(pv, meshes: list[tuple[Any, dict]], camera: tuple, path: Path) -> Path:
+    with _interrupt_after():
+        img = _screenshot(pv, meshes, camera, path)
+    return _write_png(img, path)
+
+
+def _screenshot(pv, meshes: list[tuple[Any, dict]], camera: tuple, path: Path) -> np.ndarray:
     pl = pv.Plotter(off_screen=True, window_size=list(WINDOW_PX), lighting="none")
     try:
         pl.set_background(BACKGROUND_RGB)
@@ -120,6 +144,12 @@ def _render(pv, meshes: list[tuple[Any, dict]], camera: tuple, path: Path) -> Pa
             f"preview {path.name}: off-screen rendering failed ({e}); {_NO_GL}") from e
     finally:
         pl.close()
+    return img
+
+
+def _write_png(img: np.ndarray, path: Path) -> Path:
+    from PIL import Image
+
     buf = io.BytesIO()
     Image.fromarray(np.ascontiguousarray(img)).save(buf, format="PNG", optimize=False)
     return atomic_write_bytes(path, buf.getvalue())

@@ -50,6 +50,10 @@ __all__ = [
 DEFAULT_STEP_MM = 1e-3
 #: finest step accepted (10 nm); finer grids only bloat the file
 MIN_STEP_MM = 1e-5
+#: a coarser step no longer resolves a cap's curvature (mm)
+MAX_STEP_MM = 0.1
+#: the largest stylus tip a profilometer carries (mm)
+MAX_TIP_MM = 0.5
 #: lattice direction names -> index k of the direction ``lattice_angle + 60 k``
 LATTICE_LINES = {"row_x": 0, "row_60": 1, "row_120": 2}
 #: lines the build writes a reference for (manifest roles ``profile_reference_<name>``)
@@ -243,8 +247,9 @@ def tip_dilate(x_mm: np.ndarray, z_um: np.ndarray, tip_radius_um: float) -> np.n
     x = np.asarray(x_mm, float)
     z = np.asarray(z_um, float)
     r_mm = float(tip_radius_um) * 1e-3
-    if not (math.isfinite(r_mm) and r_mm >= 0):
-        raise OptionError(f"tip_radius_um={tip_radius_um!r} must be a finite number >= 0")
+    if not (math.isfinite(r_mm) and 0 <= r_mm <= MAX_TIP_MM):
+        raise OptionError(f"tip_radius_um={tip_radius_um!r} must be in 0 .. "
+                          f"{MAX_TIP_MM * 1e3:g} um (a stylus tip)")
     if r_mm == 0 or len(x) < 2:
         return z.copy()
     dx = np.diff(x)
@@ -339,8 +344,9 @@ def reference_profile(
 ) -> ReferenceProfile:
     """Sample the design's surface along ``line`` every ``step_mm`` (heights in um, land = 0)."""
     pol = Polarity.parse(polarity or design.polarity).value
-    if not (math.isfinite(step_mm) and step_mm >= MIN_STEP_MM):
-        raise OptionError(f"step={step_mm * 1e3:g} um must be >= {MIN_STEP_MM * 1e3:g} um")
+    if not (math.isfinite(step_mm) and MIN_STEP_MM <= step_mm <= MAX_STEP_MM):
+        raise OptionError(f"step={step_mm * 1e3:g} um must be in {MIN_STEP_MM * 1e3:g} .. "
+                          f"{MAX_STEP_MM * 1e3:g} um")
     n = int(math.floor(line.length_mm / step_mm + 1e-9)) + 1
     s = np.arange(n) * step_mm
     p = line.points(s)

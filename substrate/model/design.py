@@ -10,7 +10,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import re
+import stat
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -403,20 +405,42 @@ def _to_toml(d: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: a design file is a few hundred bytes; anything this large is not one
+MAX_DESIGN_FILE_BYTES = 1 << 20
+
+
+def read_small_file(path: Path, limit: int, what: str) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes, read without blocking on a FIFO
+    or device; :class:`DesignError` naming the place and the reason otherwise."""
+    try:
+        st = os.stat(path)
+    except OSError as e:
+        raise DesignError(f"{path}: cannot read {what} ({e.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise DesignError(f"{path}: is not a regular file; a {what} must be one")
+    if st.st_size > limit:
+        raise DesignError(f"{path}: {st.st_size:,} bytes is too large for a {what} "
+                          f"(at most {limit:,})")
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(limit + 1)
+    except OSError as e:
+        raise DesignError(f"{path}: cannot read {what} ({e.strerror})") from None
+
+
 def load_design(path: str | Path) -> Design:
     """Read a design file (TOML or JSON); a build's ``manifest.json`` is accepted too."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise DesignError(f"{path}: cannot read design file ({e.strerror})") from None
+    raw = read_small_file(path, MAX_DESIGN_FILE_BYTES, "design file")
     if path.suffix.lower() == ".json":
         try:
             data = json.loads(raw.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise DesignError(f"{path}: not valid JSON ({e})") from None
-        if isinstance(data, dict) and "artifacts" in data and "design" in data:
-            data = data["design"]  # a build manifest
+        except (UnicodeDecodeError, ValueError, RecursionError) as e:
+            raise DesignError(f"{path}: not valid JSON ({show(str(e), 80)})") from None
+        if isinstance(data, dict) and "artifacts" in data:  # a build manifest
+            if not isinstance(data.get("design"), dict):
+                raise DesignError(f"{path}: a build manifest without its 'design' table")
+            data = data["design"]
     else:
         try:
             import tomllib
@@ -424,8 +448,8 @@ def load_design(path: str | Path) -> Design:
             import tomli as tomllib  # type: ignore[no-redef]
         try:
             data = tomllib.loads(raw.decode("utf-8"))
-        except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
-            raise DesignError(f"{path}: not valid TOML ({e})") from None
+        except (UnicodeDecodeError, ValueError, RecursionError) as e:
+            raise DesignError(f"{path}: not valid TOML ({show(str(e), 80)})") from None
     return Design.from_dict(data, source=str(path))
 
 

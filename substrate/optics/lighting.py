@@ -187,6 +187,9 @@ def view_warp_deg(design: Design, theta_deg: float, samples: int = 201) -> dict[
     that it equals on the ``x = 0`` slice. Returns the largest difference over the cap and on
     that slice (deg), and the largest change of any direction from the normal-view map.
     """
+    if not (math.isfinite(theta_deg) and abs(theta_deg) < 90):
+        raise OptionError(f"view-tilt={theta_deg!r} must be between -90 and 90 deg "
+                          "(a view from above the plate)")
     a = design.cap.rim_radius_mm
     g = np.linspace(-a, a, samples)
     x, y = np.meshgrid(g, g)

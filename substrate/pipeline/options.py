@@ -9,15 +9,20 @@ from registration.mask import MaskOptions, mask_artwork
 
 from ..errors import OptionError
 from ..export.heightmap import check_pixel_um
-from ..export.stl import check_stl_tolerance
+from ..export.stl import cap_template, check_stl_tolerance
 from ..model.constants import TOL
 from ..model.design import Design
 from ..model.polarity import POLARITIES, Polarity
 
-__all__ = ["BuildOptions", "FORMATS"]
+__all__ = ["BuildOptions", "FORMATS", "LARGE"]
 
 #: CAD formats a build can write
 FORMATS = ("step", "stl")
+#: a build larger than this is refused unless ``allow_large`` (``--allow-large``): an A4 sheet
+#: of 1.0 mm dimples is 61,000 dimples, a 2.4 GB STL per polarity and a 170 MB STEP
+LARGE = {"dimples": 1_000_000, "stl_bytes": 8e9, "step_bytes": 4e9}
+#: STEP text per cap (six rim arcs, its sphere, its share of the land faces), measured
+STEP_BYTES_PER_CAP = 3000
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -33,6 +38,8 @@ class BuildOptions:
     #: pixel pitch of the height map and sag tables; None: the default, coarsened to fit
     heightmap_pixel_um: float | None = None
     mask: MaskOptions = field(default_factory=MaskOptions)
+    #: lift the caps of :data:`LARGE` (dimples, STL and STEP bytes) for a machine that has room
+    allow_large: bool = False
 
     def __post_init__(self) -> None:
         pols = tuple(Polarity.parse(p).value for p in self.polarities)
@@ -43,6 +50,9 @@ class BuildOptions:
         bad = sorted(formats - set(FORMATS))
         if bad:
             raise OptionError(f"formats={','.join(bad)} must be among {','.join(FORMATS)}")
+        if not formats:
+            raise OptionError(f"formats={','.join(self.formats)!r} must name at least one of "
+                              f"{', '.join(FORMATS)} (a build without CAD orders nothing)")
         object.__setattr__(self, "formats", formats)
         if not (self.stl_tolerance_mm > 0):
             raise OptionError(f"stl-tolerance-um={self.stl_tolerance_mm * 1e3:g} must be > 0")
@@ -60,9 +70,37 @@ class BuildOptions:
         if "stl" in self.formats:
             check_stl_tolerance(design, self.stl_tolerance_mm)
         check_pixel_um(design, self.heightmap_pixel_um)
+        self._check_size(design)
         m = self.mask
         mask_artwork(design, fids, toner_side=m.toner_side, scale_x=m.scale_x,
                      scale_y=m.scale_y, polarity=m.polarity, lattice=m.lattice)
+
+    def estimate(self, design: Design) -> dict[str, float]:
+        """Dimples, and bytes of one STL and one STEP file, before anything is built."""
+        cap = design.cap
+        n = design.dimple_count
+        tpl = cap_template(cap.radius_mm, cap.half_angle_rad, self.stl_tolerance_mm)
+        triangles = n * (len(tpl.faces) + 2 * tpl.n_rim)  # caps and their land
+        return {"dimples": n, "stl_bytes": 84 + 50 * triangles,
+                "step_bytes": n * STEP_BYTES_PER_CAP}
+
+    def _check_size(self, design: Design) -> None:
+        sag_um = design.cap.sag_mm * 1e3
+        if self.stl_tolerance_mm * 1e3 > sag_um / 2:
+            raise OptionError(f"stl-tolerance-um={self.stl_tolerance_mm * 1e3:g} must be <= "
+                              f"{sag_um / 2:.4g} um (half the sag): a coarser mesh is no cap")
+        if self.allow_large:
+            return
+        est = self.estimate(design)
+        wanted = {"dimples": True, "stl_bytes": "stl" in self.formats,
+                  "step_bytes": "step" in self.formats}
+        for key, limit in LARGE.items():
+            if wanted[key] and est[key] > limit:
+                what = (f"{est[key]:,.0f} dimples" if key == "dimples"
+                        else f"a {key[:-6].upper()} of about {est[key] / 1e9:.3g} GB per polarity")
+                cap = f"{limit:,.0f}" if key == "dimples" else f"{limit / 1e9:g} GB"
+                raise OptionError(f"this build would write {what} (limit {cap}); pass "
+                                  "--allow-large to build it anyway, or split the sheet")
 
     @property
     def shown_polarity(self) -> str:

@@ -166,7 +166,9 @@ def stage_heightmaps(ctx: BuildContext) -> None:
     ctx.add("heightmap_png", p,
             f"{pol} height map, 16-bit grey, {um:g} um pixels, "
             f"{meta['height_um_per_level']:.4g} um per level (grayscale lithography)", **meta)
-    table_um = float(requested) if requested is not None else sampling.DEFAULT_PIXEL_UM
+    table_um, note = heightmap.table_pixel_um(d, requested)
+    if note:
+        ctx.progress(note)
     ctx.progress(f"Zemax grid sag and x-y-z table {pol}: {sampling.SAG_REGION_PITCHES:g}-pitch "
                  f"region at {table_um:g} um")
     p, meta = gridsag.write_zemax_grid_sag(d, ctx.path(f"{d.name}_zemax_grid_sag.dat"),
