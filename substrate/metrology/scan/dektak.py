@@ -1,0 +1,159 @@
+"""Dektak CSV (Vision64 export).
+
+SurfaceTopography reads the heights, units and stylus radius, but takes the lateral column
+as written, rounded to 0.1 um while the true step is e.g. 0.15625 um. Here x is rebuilt on
+the uniform grid ``Length / points`` and checked against the header's ``Resolution`` and
+against the rounded column, which also catches a file that lost lines (truncated at a line
+break).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ...errors import ScanCorrupt
+from .base import Scan
+from .surfacetopography import tip_radius_um, topography
+from .units import parse_unit, unit_factor_mm
+
+__all__ = ["format", "matches", "read"]
+
+format = "dektak-csv"
+
+#: rounded lateral column vs rebuilt grid: allowed misfit (samples) beyond its rounding
+LATERAL_MISFIT_STEPS = 0.25
+#: relative disagreement of Length/points and the column's slope that means missing points
+LATERAL_SLOPE_REL = 0.25  # of one point in the whole scan
+
+_NUM_UNIT = re.compile(r"^\s*([-+]?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?)\s*([^\s/,]+)?")
+_SCAN_DATA = re.compile(r"\nScan Data\n+([^\n]*)\n")
+
+
+def matches(path: Path, raw: bytes) -> bool:
+    """A Vision64 CSV starts with its ``Scan Parameters`` block."""
+    return raw.startswith(b"Scan Parameters")
+
+
+def read(path: Path, raw: bytes, **_: Any) -> Scan:
+    """Heights via SurfaceTopography, x rebuilt from Length/points (no options apply)."""
+    if not raw.endswith((b"\n", b"\r")):
+        tail = raw.rstrip().rsplit(b"\n", 1)[-1].decode("latin-1").strip()
+        raise ScanCorrupt(f"{path}: the last line {tail!r} is incomplete: the file is truncated")
+    _, t = topography(path, raw, format_known=True)
+    if t.dim != 1:
+        raise ScanCorrupt(f"{path}: a Dektak CSV with {t.dim}-D data is not a line scan")
+    z_um = np.asarray(t.heights(), float) * (unit_factor_mm(t.unit) * 1e3)
+    meta = (t.info or {}).get("raw_metadata", {})
+    n = len(z_um)
+    # the lateral column as written, for its rounding and as a check of the grid
+    text = raw.decode("latin-1").replace("\r", "\n")
+    col_txt = _lateral_column(text)[:n]
+    col_unit = parse_unit(_column_unit(text)) or parse_unit(t.unit)
+    if len(col_txt) != n:
+        raise ScanCorrupt(f"{path}: cannot find the lateral column of the Dektak scan data")
+    f_col = unit_factor_mm(col_unit or "um")
+    col_mm = np.array([float(v) for v in col_txt]) * f_col
+    quantum_mm = 10.0 ** -max(_decimals(v) for v in col_txt[: min(n, 200)]) * f_col
+    x_mm, step_mm, note = _grid(path, meta, col_mm, quantum_mm)
+    _check_grid(path, col_mm, col_txt, x_mm, step_mm, quantum_mm)
+    return Scan(
+        x_mm=x_mm,
+        z_um=z_um,
+        format=format,
+        source=str(path),
+        tip_radius_um=tip_radius_um(t.info),
+        notes=[note],
+        meta={"raw_metadata": meta},
+    )
+
+
+def _grid(
+    path: Path, meta: dict[str, Any], col_mm: np.ndarray, quantum_mm: float
+) -> tuple[np.ndarray, float, str]:
+    """The uniform lateral grid (x, step, how it was found; mm): from the header's Length
+    when it gives one, checked against the column's slope and the header's Resolution;
+    else a fit to the column."""
+    n = len(col_mm)
+    i = np.arange(n)
+    slope, icpt = np.polyfit(i, col_mm, 1)
+    length = _num_with_unit(meta.get("Length"))
+    if length is None:
+        note = f"lateral grid from a fit to the rounded column: {slope * 1e3:.6g} um/sample"
+        return icpt + i * slope, slope, note
+    length_mm = length[0] * unit_factor_mm(length[1] or "um")
+    step_mm = length_mm / n
+    if abs(step_mm - slope) > LATERAL_SLOPE_REL / n * step_mm:
+        raise ScanCorrupt(
+            f"{path}: {n} points over the header's Length {meta.get('Length')} make "
+            f"{step_mm * 1e3:.6g} um/sample, but the lateral column advances "
+            f"{slope * 1e3:.6g} um/sample: the file is truncated or edited "
+            f"(the header implies {round(length_mm / slope)} points)"
+        )
+    reso = _num_with_unit(meta.get("Resolution"))
+    if reso is not None:
+        f_reso = unit_factor_mm(reso[1] or "um")
+        half = 0.5 * 10.0 ** -_decimals(str(meta.get("Resolution")).split()[0]) * f_reso
+        if abs(step_mm - reso[0] * f_reso) > half * 1.001:
+            raise ScanCorrupt(
+                f"{path}: Length/points = {step_mm * 1e3:.6g} um/sample disagrees with the "
+                f"header's Resolution {meta.get('Resolution')}: truncated or edited"
+            )
+    note = (
+        f"lateral grid rebuilt from the header: Length {meta.get('Length')} / {n} points = "
+        f"{step_mm * 1e3:.6g} um/sample (the column is rounded to {quantum_mm * 1e3:g} um)"
+    )
+    return col_mm[0] + i * step_mm, step_mm, note
+
+
+def _check_grid(
+    path: Path,
+    col_mm: np.ndarray,
+    col_txt: list[str],
+    x_mm: np.ndarray,
+    step_mm: float,
+    quantum_mm: float,
+) -> None:
+    """The rounded column must stay on the grid to its rounding: else points are missing."""
+    off = np.abs(col_mm - x_mm)
+    allowed = 0.5 * quantum_mm + LATERAL_MISFIT_STEPS * step_mm
+    if off.max() > allowed:
+        k = int(np.argmax(off > allowed))
+        raise ScanCorrupt(
+            f"{path}: the lateral column leaves the uniform grid by {off.max() * 1e3:.3g} um "
+            f"near point {k} (x = {col_txt[k]}): points are missing"
+        )
+
+
+def _lateral_column(text: str) -> list[str]:
+    """The first field of every line after the ``Scan Data`` block's column names."""
+    m = _SCAN_DATA.search(text)
+    if not m:
+        return []
+    return [ln.split(",")[0] for ln in text[m.end() :].split("\n") if ln.strip()]
+
+
+def _column_unit(text: str) -> str | None:
+    """Unit of the lateral column from its name (``Lateral um``)."""
+    m = _SCAN_DATA.search(text)
+    if not m:
+        return None
+    first = m.group(1).split(",")[0].split()
+    return first[-1] if len(first) > 1 else None
+
+
+def _decimals(s: str) -> int:
+    s = s.strip()
+    return len(s.split(".", 1)[1]) if "." in s else 0
+
+
+def _num_with_unit(v: Any) -> tuple[float, str | None] | None:
+    if v is None:
+        return None
+    m = _NUM_UNIT.match(str(v))
+    if not m:
+        return None
+    return float(m.group(1)), m.group(2)
