@@ -4,10 +4,11 @@ DATX, ...; ``SurfaceTopography.open_topography``). Areal maps give one row along
 SurfaceTopography finds the format by trying its readers in turn, each skipped when the
 file's first bytes rule its format out (``can_read`` gives ``MagicMatch.NO``); when none
 opens the file it raises ``CannotDetectFileFormat`` (``UnknownFileFormat`` is only for a
-format name it does not have). A failure is :class:`ScanCorrupt` when the format is known:
-a reader's file magic claims the file (``MagicMatch.YES``), SurfaceTopography calls the file
-corrupt (``CorruptFile``), or the caller knows the format; otherwise it is
-:class:`ScanNotRecognised` (readers without file magic open many files on a guess).
+format name it does not have). A failure, to open the file or then to read its heights, is
+:class:`ScanCorrupt` when the format is known: a reader's file magic claims the file
+(``MagicMatch.YES``), SurfaceTopography calls the file corrupt (``CorruptFile``), or the
+caller knows the format; otherwise it is :class:`ScanNotRecognised` (readers without file
+magic open many files on a guess: random bytes of 2 n^2 bytes open as an HGT height file).
 """
 
 from __future__ import annotations
@@ -51,16 +52,14 @@ def topography(path: Path, raw: bytes, *, format_known: bool = False) -> tuple[s
     import SurfaceTopography as st
     from SurfaceTopography.Exceptions import CorruptFile
 
-    reader = None
     try:
         reader = st.open_topography(str(path))
         return str(reader.format()), reader.topography()
     except Exception as e:  # noqa: BLE001 (any reader failure is a format error for the user)
-        claimed = {f for f, v in _magic(raw).items() if v == "YES"}
         known = (
             format_known
             or isinstance(e, CorruptFile)
-            or (reader.format() in claimed if reader is not None else bool(claimed))
+            or any(v == "YES" for v in _magic(raw).values())
         )
         msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise (ScanCorrupt if known else ScanNotRecognised)(

@@ -16,7 +16,7 @@ from substrate.metrology.scan import Scan, read_scan
 from substrate.pipeline import BuildContext, BuildOptions, write_manifest
 from substrate.pipeline.stages import stage_centers, stage_profiles
 
-DATA = Path(__file__).parent / "data" / "scan-samples"
+DATA = Path(__file__).parents[1] / "data" / "scan-samples"
 
 
 # -- the independent generator ----------------------------------------------------------
@@ -297,7 +297,8 @@ def test_scan_crossing_no_whole_dimple_says_so(design_file, tmp_path, capsys):
     x, z, c = synth(n=2)
     m = x < c[0] + 0.3
     code, res = run(write_kla(tmp_path / "p.txt", x[m], z[m]), design_file, capsys=capsys)
-    # nothing of the part was verified: the input does not fit the check (exit 2, not a pass or a fail)
+    # nothing of the part was verified: the input does not fit the check (exit 2, not a pass
+    # or a fail)
     assert code == 2 and res["dimples"] == [] and res["verdict"] == "fail"
     assert "crosses no whole dimple" in res["reasons"][0]
     code, res = run(DATA / "dektak-1.csv", design_file, capsys=capsys)  # a real scan of flat ground
