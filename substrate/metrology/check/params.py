@@ -1,0 +1,60 @@
+"""The checker's fixed numbers: detection, fit bands, outlier clipping, matching."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["FIT", "FitModel"]
+
+
+@dataclass(frozen=True)
+class FitModel:
+    """The checker's fixed numbers (fractions of the design's cap unless named)."""
+
+    #: a candidate dimple: a run deeper than this fraction of the design sag below the envelope
+    detect_depth_frac: float = 0.3
+    #: deeper than this fraction of the sag is a dropout, never part of a dimple
+    max_depth_frac: float = 1.6
+    #: runs narrower than this fraction of the on-apex run are spikes or dropouts
+    min_run_frac: float = 0.25
+    #: runs wider than this fraction of the on-apex run are not one dimple
+    max_run_frac: float = 1.25
+    #: band left out of the circle fit at each rim: this fraction of the half chord ...
+    rim_band_frac: float = 0.08
+    #: ... but at least this many tip radii ...
+    rim_band_tips: float = 4.0
+    #: ... and this many samples
+    rim_band_steps: float = 3.0
+    #: the land starts this fraction of the half chord beyond a rim
+    land_guard_frac: float = 0.03
+    #: steepest tilt of a mounted part expected (20 um/mm, 1.1 deg), for the rough envelope
+    max_tilt: float = 0.02
+    #: residuals beyond this many robust sigmas are outliers (debris, dropouts)
+    clip_sigma: float = 4.0
+    #: robust sigma never below this (mm): 1 nm, under any profilometer's noise
+    sigma_floor_mm: float = 1e-6
+    #: land needed to fit the tilt: points, and the fraction of the scan they must span
+    min_land_points: int = 8
+    min_land_span_frac: float = 0.3
+    #: fewest points in a circle fit
+    min_fit_points: int = 12
+    #: half chord short of the design's by more than this fraction of the rim radius: the
+    #: scan line missed the apex (on a 1 mm cap: 14 um off, where the uncorrected sag is
+    #: 0.1 um shallow; the chord scatter of a scan with 0.3 um noise is 4 times smaller)
+    off_apex_half_chord_frac: float = 0.0004
+    #: a half chord off by more than this fraction of the rim radius from what the offset
+    #: its neighbours share explains is the dimple's own size (undersized or oversized)
+    off_apex_consistency_frac: float = 0.004
+    #: neighbour spacing within this fraction of a lattice spacing: on that lattice line
+    lattice_match_frac: float = 0.1
+    #: a dimple within this fraction of the spacing of a lattice position occupies it
+    lattice_occupy_frac: float = 0.4
+    #: a run looks like a cap (for telling the polarity) if its circle's radius is within
+    #: these factors of the design's and its residual below this fraction of the sag
+    plausible_radius: tuple[float, float] = (0.7, 1.4)
+    plausible_rms: float = 0.05
+    #: per-dimple panels in the report
+    report_max_panels: int = 24
+
+
+FIT = FitModel()
