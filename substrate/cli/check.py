@@ -13,9 +13,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..metrology.check import check_scan, write_report
+from ..metrology.check import CheckResult, check_scan, write_report
 from ..metrology.scan import read_scan
-from ..model.design import Design, load_design
+from ..model.design import Design, Tolerances, load_design
 from .common import manifest_path
 
 #: command-line tolerance overrides -> Tolerances fields
@@ -79,7 +79,7 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _tolerances(design: Design, args: argparse.Namespace):
+def _tolerances(design: Design, args: argparse.Namespace) -> Tolerances:
     changes = {
         f: getattr(args, dest)
         for dest, (f, _, _) in TOL_OPTIONS.items()
@@ -106,7 +106,10 @@ def run(args: argparse.Namespace) -> int:
     if args.report:
         print(f"report: {args.report}", file=sys.stderr)
     if result.checked_nothing:
-        print(f"substrate: error: {args.scan}: {result.reasons[0]}; nothing to check", file=sys.stderr)
+        print(
+            f"substrate: error: {args.scan}: {result.reasons[0]}; nothing to check",
+            file=sys.stderr,
+        )
     return result.exit_code
 
 
@@ -117,7 +120,7 @@ def _f(v: Any, fmt: str) -> str:
     return format(v, fmt)
 
 
-def _print_table(result) -> None:
+def _print_table(result: CheckResult) -> None:
     s, lev = result.scan, result.leveling
     d0 = result.design
     print(
