@@ -21,7 +21,7 @@ DATA = Path(__file__).parents[1] / "data" / "scan-samples"
 
 # -- the independent generator ----------------------------------------------------------
 def cap70(d_mm):
-    """Sphere radius and sag of a 70 deg cap of rim diameter d (the seed's caps)."""
+    """Sphere radius and sag of a 70 deg cap of rim diameter d (the presets' caps)."""
     R = d_mm / 2 / math.sin(math.radians(35))
     return R, R * (1 - math.cos(math.radians(35)))
 

@@ -14,6 +14,11 @@ Levelling on the land matters: a line fitted through the whole profile leans int
 dimples, tilting and lifting the reference and so biasing every sag. A stylus of tip
 radius r records a concave arc of radius R as an arc of radius R - r (a convex one as
 R + r) with the same apex, so the fitted radius is corrected by r and the sag is not.
+
+Modules: :mod:`.measure` (polarity, candidates, land, per-dimple sections) on the plain
+numerics of :mod:`.fitting`, :mod:`.judging` (tolerances to verdicts and reasons),
+:mod:`.result` (what the check returns), :mod:`.report` (the PNG), :mod:`.params` (the
+checker's fixed numbers).
 """
 
 from __future__ import annotations

@@ -1,0 +1,75 @@
+"""The check's numerics on plain arrays: exact shapes written here, with outliers added."""
+
+import math
+
+import numpy as np
+import pytest
+
+from substrate.metrology.check.fitting import (
+    candidates,
+    circle_fit,
+    kasa,
+    level_line,
+    line_offset_model,
+    on_apex_run_width,
+    robust_line,
+    runs,
+)
+
+R, X0, ZC = 0.8, 1.3, 0.7  # a lower arc z = zc - sqrt(R^2 - (x - x0)^2), mm
+
+
+def arc(x):
+    return ZC - np.sqrt(R * R - (x - X0) ** 2)
+
+
+def test_runs_are_inclusive_index_ranges():
+    mask = np.array([0, 1, 1, 0, 0, 1, 0, 1, 1, 1], bool)
+    assert runs(mask) == [(1, 2), (5, 5), (7, 9)]
+    assert runs(np.zeros(4, bool)) == []
+
+
+def test_circle_fits_recover_the_arc_despite_outliers():
+    x = np.linspace(X0 - 0.4, X0 + 0.4, 801)
+    z = arc(x)
+    z[[100, 400, 650]] += [0.01, -0.02, 0.015]  # debris and dropouts
+    x0, zc, r = kasa(x, z)
+    assert (x0, zc, r) == pytest.approx((X0, ZC, R), abs=2e-4)
+    x0, zc, r, res, inl = circle_fit(x, z, (x0, zc, r))
+    assert (x0, zc, r) == pytest.approx((X0, ZC, R), abs=1e-9)
+    assert np.flatnonzero(~inl).tolist() == [100, 400, 650]
+    assert np.max(np.abs(res[inl])) < 1e-9
+    assert kasa(x[:2], z[:2]) is None
+
+
+def test_robust_line_and_levelling_ignore_debris():
+    x = np.linspace(0, 10, 501)
+    z = 0.003 * x - 0.02
+    z[200:205] += 0.005
+    m, b, inl = robust_line(x, z, (0.0, 0.0))
+    assert (m, b) == pytest.approx((0.003, -0.02), abs=1e-12)
+    assert (~inl).sum() == 5
+    land = np.ones(len(x), bool)
+    assert level_line(x, z, land, (0.0, 0.0))[3] == "land"
+    land[20:] = False  # too little land to give the tilt
+    m, b, _, method = level_line(x, z, land, (0.001, 0.0))
+    assert method == "land offset, envelope tilt" and m == 0.001
+    assert level_line(x, z, np.zeros(len(x), bool), (0.001, 0.5))[::3] == (0.001, "envelope")
+
+
+def test_candidates_tell_dimples_from_spikes_and_wide_features():
+    sag, radius = 0.1, 0.5
+    width = on_apex_run_width(radius, sag)
+    x = np.linspace(0, 10, 10001)
+    r = np.zeros_like(x)
+    for lo, w in ((1.0, width), (4.0, 0.1 * width), (7.0, 2 * width)):
+        r[(x >= lo) & (x <= lo + w)] = -0.5 * sag
+    assert [c.kind for c in candidates(x, r, sag, width)] == ["dimple", "spike", "wide"]
+
+
+def test_line_offset_model_fits_a_line_crossing_the_row():
+    s = np.linspace(-3, 3, 7)
+    e = 0.02 + 0.004 * s  # the scan line's distance from the apexes, mm
+    fitted = line_offset_model(s, e * e, dtol=1e-6)
+    assert fitted == pytest.approx(np.abs(e), abs=1e-7)
+    assert math.isclose(on_apex_run_width(radius=1.0, sag=0.0), 0.0)
