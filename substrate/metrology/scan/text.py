@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ...errors import ScanCorrupt
+from ...errors import ScanCorrupt, ScanNotRecognised
 from .base import Scan
 from .units import parse_unit, unit_factor_mm
 
@@ -52,7 +52,7 @@ def read(
     """The table's x and z columns; ``x_unit``, ``z_unit`` when the header gives none."""
     parsed = _parse_raw(raw)
     if parsed is None:
-        raise ScanCorrupt(f"{path}: not a table of numeric columns")
+        raise ScanNotRecognised(f"{path}: not a table of numeric columns")
     return _scan_from_table(path, _complete_table(parsed, path), x_unit, z_unit, z_column)
 
 
@@ -61,7 +61,6 @@ def _parse_raw(raw: bytes) -> _Parsed | None:
     """The file parsed as a table, or None; kept for the ``read`` after ``matches``."""
     text = _decode_text(raw)
     return _parse(text) if text is not None else None
-
 
 
 def _decode_text(raw: bytes) -> str | None:
