@@ -16,12 +16,12 @@ from substrate.metrology.scan import Scan, read_scan
 from substrate.pipeline import BuildContext, BuildOptions, write_manifest
 from substrate.pipeline.stages import stage_centers, stage_profiles
 
-DATA = Path(__file__).parent / "data" / "scan-samples"
+DATA = Path(__file__).parents[1] / "data" / "scan-samples"
 
 
 # -- the independent generator ----------------------------------------------------------
 def cap70(d_mm):
-    """Sphere radius and sag of a 70 deg cap of rim diameter d (the seed's caps)."""
+    """Sphere radius and sag of a 70 deg cap of rim diameter d (the presets' caps)."""
     R = d_mm / 2 / math.sin(math.radians(35))
     return R, R * (1 - math.cos(math.radians(35)))
 
@@ -297,7 +297,8 @@ def test_scan_crossing_no_whole_dimple_says_so(design_file, tmp_path, capsys):
     x, z, c = synth(n=2)
     m = x < c[0] + 0.3
     code, res = run(write_kla(tmp_path / "p.txt", x[m], z[m]), design_file, capsys=capsys)
-    # nothing of the part was verified: the input does not fit the check (exit 2, not a pass or a fail)
+    # nothing of the part was verified: the input does not fit the check (exit 2, not a pass
+    # or a fail)
     assert code == 2 and res["dimples"] == [] and res["verdict"] == "fail"
     assert "crosses no whole dimple" in res["reasons"][0]
     code, res = run(DATA / "dektak-1.csv", design_file, capsys=capsys)  # a real scan of flat ground
