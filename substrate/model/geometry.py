@@ -31,15 +31,7 @@ from ..errors import ContradictionError, DesignError
 from .constants import TOL
 from .limits import check_number
 
-__all__ = ["Cap", "solve_cap", "QUANTITIES"]
-
-#: the four cap quantities the solver knows, with their display units
-QUANTITIES = {
-    "diameter_mm": "mm",
-    "radius_mm": "mm",
-    "sag_mm": "mm",
-    "angle_deg": "deg",
-}
+__all__ = ["Cap", "solve_cap"]
 
 
 @dataclass(frozen=True, kw_only=True)
