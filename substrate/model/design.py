@@ -118,7 +118,7 @@ class Design:
         a = check_number("subtended_angle_deg", self.subtended_angle_deg)
         if not a < 180:
             raise DesignError(
-                f"subtended_angle_deg={self.subtended_angle_deg!r} must be in (0, 180)")
+                f"subtended_angle_deg={show(self.subtended_angle_deg)} must be in (0, 180)")
         self._set("subtended_angle_deg", a)
 
     def _set_pitch(self) -> None:
@@ -152,7 +152,7 @@ class Design:
         self._set("base_thickness_mm", check_number("base_thickness_mm", self.base_thickness_mm))
         if self.lattice_angle_deg not in (0, 90) or isinstance(self.lattice_angle_deg, bool):
             raise DesignError(
-                f"lattice_angle_deg={self.lattice_angle_deg!r} must be 0 (rows along x) "
+                f"lattice_angle_deg={show(self.lattice_angle_deg)} must be 0 (rows along x) "
                 "or 90 (rows along y)"
             )
         self._set("lattice_angle_deg", float(self.lattice_angle_deg))
@@ -160,12 +160,13 @@ class Design:
     def _set_marks(self) -> None:
         if self.fiducial_kind not in FIDUCIAL_KINDS:
             raise DesignError(
-                f"fiducial_kind={self.fiducial_kind!r} must be one of {', '.join(FIDUCIAL_KINDS)}"
+                f"fiducial_kind={show(self.fiducial_kind)} must be one of "
+                f"{', '.join(FIDUCIAL_KINDS)}"
             )
         self._set("fiducial_size_mm", check_number("fiducial_size_mm", self.fiducial_size_mm))
         self._set("fiducial_height_mm", check_number("fiducial_height_mm", self.fiducial_height_mm))
         if not isinstance(self.pin_holes, bool):
-            raise DesignError(f"pin_holes={self.pin_holes!r} must be true or false")
+            raise DesignError(f"pin_holes={show(self.pin_holes)} must be true or false")
         self._set("pin_diameter_mm", check_number("pin_diameter_mm", self.pin_diameter_mm))
 
     def _check_thickness(self) -> None:
@@ -211,7 +212,7 @@ class Design:
                 f"too small for one dimple of {d:g} mm"
             )
         p = self.pitch_mm
-        estimate = (fw / p + 1) * (fh / (p * math.sqrt(3) / 2) + 1)
+        estimate = self.estimated_dimples
         if estimate > MAX_DESIGN_DIMPLES:
             raise DesignError(
                 f"size_mm={w:g}x{h:g} at pitch_mm={p:g} holds about {estimate:.3g} dimples; "
@@ -262,6 +263,13 @@ class Design:
             field_max=self.field_max,
             angle_deg=self.lattice_angle_deg,
         )
+
+    @property
+    def estimated_dimples(self) -> float:
+        """The dimple count from the field area, without building the lattice (a few % high)."""
+        (x0, y0), (x1, y1) = self.field_min, self.field_max
+        p = self.pitch_mm
+        return ((x1 - x0) / p + 1) * ((y1 - y0) / (p * math.sqrt(3) / 2) + 1)
 
     @property
     def dimple_count(self) -> int:
@@ -471,7 +479,7 @@ DEFAULT_PRESET = "1.0mm"
 
 def preset(name: str) -> Design:
     if name not in PRESETS:
-        raise DesignError(f"preset={name!r} must be one of {', '.join(PRESETS)}")
+        raise DesignError(f"preset={show(name)} must be one of {', '.join(PRESETS)}")
     return Design(**PRESETS[name])
 
 

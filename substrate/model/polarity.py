@@ -5,6 +5,7 @@ from __future__ import annotations
 from enum import Enum
 
 from ..errors import DesignError
+from .limits import show
 
 __all__ = ["Polarity", "POLARITIES"]
 
@@ -35,7 +36,7 @@ class Polarity(str, Enum):
             return cls(value)
         except ValueError:
             raise DesignError(
-                f"{name}={value!r} must be one of {', '.join(p.value for p in cls)}"
+                f"{name}={show(value)} must be one of {', '.join(p.value for p in cls)}"
             ) from None
 
 

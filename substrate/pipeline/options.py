@@ -60,6 +60,7 @@ class BuildOptions:
     def check(self, design: Design) -> None:
         """Refuse options the design cannot honour, and marks, text or meshes that do not fit:
         every check a stage would make, run before the first file is written."""
+        self._check_size(design)
         fids = place_fiducials(design)  # raises DesignError naming the margin and the rule
         if self.stl_tolerance_mm < design.cap.sag_mm * 1e-5:
             raise OptionError(
@@ -70,7 +71,6 @@ class BuildOptions:
         if "stl" in self.formats:
             check_stl_tolerance(design, self.stl_tolerance_mm)
         check_pixel_um(design, self.heightmap_pixel_um)
-        self._check_size(design)
         m = self.mask
         mask_artwork(design, fids, toner_side=m.toner_side, scale_x=m.scale_x,
                      scale_y=m.scale_y, polarity=m.polarity, lattice=m.lattice)
@@ -78,7 +78,7 @@ class BuildOptions:
     def estimate(self, design: Design) -> dict[str, float]:
         """Dimples, and bytes of one STL and one STEP file, before anything is built."""
         cap = design.cap
-        n = design.dimple_count
+        n = design.estimated_dimples
         tpl = cap_template(cap.radius_mm, cap.half_angle_rad, self.stl_tolerance_mm)
         triangles = n * (len(tpl.faces) + 2 * tpl.n_rim)  # caps and their land
         return {"dimples": n, "stl_bytes": 84 + 50 * triangles,
@@ -91,12 +91,12 @@ class BuildOptions:
                               f"{sag_um / 2:.4g} um (half the sag): a coarser mesh is no cap")
         if self.allow_large:
             return
-        est = self.estimate(design)
+        est = self.estimate(design)  # before anything builds the lattice
         wanted = {"dimples": True, "stl_bytes": "stl" in self.formats,
                   "step_bytes": "step" in self.formats}
         for key, limit in LARGE.items():
             if wanted[key] and est[key] > limit:
-                what = (f"{est[key]:,.0f} dimples" if key == "dimples"
+                what = (f"about {est[key]:,.0f} dimples" if key == "dimples"
                         else f"a {key[:-6].upper()} of about {est[key] / 1e9:.3g} GB per polarity")
                 cap = f"{limit:,.0f}" if key == "dimples" else f"{limit / 1e9:g} GB"
                 raise OptionError(f"this build would write {what} (limit {cap}); pass "
