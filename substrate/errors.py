@@ -44,3 +44,12 @@ class ScanCorrupt(ScanError):
 
 class ExportError(SubstrateError, RuntimeError):
     """Writing an output file failed."""
+
+
+class ReflectanceError(SubstrateError, ValueError):
+    """A reflectance function (PTM, .lp and its images) cannot be used, or a reflectance film
+    option breaks a rule."""
+
+
+class ReflectanceCorrupt(ReflectanceError):
+    """A reflectance file of a known format is broken, truncated or holds no usable data."""

@@ -12,10 +12,12 @@ from .common import (
     EXIT_OK,
     add_design_args,
     add_mask_args,
+    add_reflectance_args,
     design_from_args,
     mask_options,
     print_artifacts,
     progress,
+    reflectance_options,
 )
 
 
@@ -33,6 +35,7 @@ def register(sub: Any) -> None:
     p.add_argument("--allow-large", action="store_true",
                    help="build past the size caps (1,000,000 dimples, 8 GB STL, 4 GB STEP)")
     add_mask_args(p)
+    add_reflectance_args(p)
     p.set_defaults(func=run)
 
 
@@ -45,6 +48,7 @@ def options_from_args(args: argparse.Namespace) -> BuildOptions:
         heightmap_pixel_um=args.heightmap_pixel_um,
         mask=mask_options(args),
         allow_large=args.allow_large,
+        reflectance=reflectance_options(args),
     )
 
 

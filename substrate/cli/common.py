@@ -113,3 +113,42 @@ def mask_options(args: argparse.Namespace, polarity: str = "substrate"):
     return MaskOptions(toner_side=args.toner_side, scale_x=args.scale_x, scale_y=args.scale_y,
                        lattice=args.mask_lattice, polarity=polarity, gds=args.gds,
                        csv_dimples=args.csv_dimples)
+
+
+def add_reflectance_args(p: argparse.ArgumentParser) -> None:
+    """The reflectance film's options (``substrate build`` and ``substrate mask``)."""
+    g = p.add_argument_group("reflectance film")
+    g.add_argument("--reflectance", type=Path, metavar="FILE.ptm",
+                   help="print this reflectance function (PTM 1.2, or an .lp image stack) as "
+                        "the film over the dimples, in the mask artwork's frame")
+    g.add_argument("--halftone", default="hex27", metavar="KIND",
+                   help="hex27 (default), hex3, hex243 (hexagonal dither), threshold, grayscale")
+    g.add_argument("--echo-iterations", type=int, default=4, metavar="K",
+                   help="echo reduction iterations (seed Algorithm 1; 0: none; default 4)")
+    g.add_argument("--dpi", type=int, default=1200, help="the printer's resolution (default 1200)")
+    g.add_argument("--image-fit", default="fit", metavar="fit|fill|MM",
+                   help="image inside the dimple field (fit), covering it (fill), or MM per "
+                        "image pixel; aspect kept")
+    g.add_argument("--film-samples", type=int, default=32, metavar="N",
+                   help="film samples per dimple side (default 32)")
+    g.add_argument("--film-um", type=float, default=100.0, metavar="UM",
+                   help="film thickness; the ink sits on its top face with --toner-side up")
+    g.add_argument("--gap-um", type=float, default=0.0, metavar="UM",
+                   help="air gap between the rim plane and the film (default 0)")
+    g.add_argument("--simulate", action="store_true",
+                   help="also simulate part and film: RMS error report and pictures")
+    g.add_argument("--frames", type=int, default=20, metavar="N",
+                   help="simulated frames over the 90 deg arc (default 20)")
+
+
+def reflectance_options(args: argparse.Namespace):
+    """The :class:`substrate.reflectance.ReflectanceOptions` of the flags, or None."""
+    if getattr(args, "reflectance", None) is None:
+        return None
+    from ..reflectance.options import ReflectanceOptions
+
+    return ReflectanceOptions(source=args.reflectance, halftone=args.halftone,
+                              echo_iterations=args.echo_iterations, dpi=args.dpi,
+                              fit=args.image_fit, samples=args.film_samples,
+                              film_um=args.film_um, gap_um=args.gap_um,
+                              simulate=args.simulate, frames=args.frames)

@@ -1,9 +1,10 @@
 """``substrate mask``: the registration artwork of a built design for another mirror mode or
-printer scale.
+printer scale, and the reflectance film.
 
 ``substrate mask --design DIR/manifest.json [--toner-side down|up] [--scale-x F]
-[--scale-y F] --out DIR2`` writes it with its own ``manifest.json`` (the build's roles
-``mask_pdf``, ``mask_svg``, ``mask_dxf``, ``mask_gds``, ``fiducials_csv``).
+[--scale-y F] [--reflectance FILE.ptm ...] --out DIR2`` writes it with its own
+``manifest.json`` (the build's roles ``mask_pdf``, ``mask_svg``, ``mask_dxf``, ``mask_gds``,
+``fiducials_csv``, and ``reflectance_film_pdf``, ``reflectance_film_tiff`` with a function).
 """
 
 from __future__ import annotations
@@ -15,8 +16,16 @@ from typing import Any
 from ..io import sha256_file
 from ..model.design import load_design
 from ..pipeline import BuildContext, BuildOptions, claim_out_dir, write_manifest
-from ..pipeline.stages import stage_mask
-from .common import EXIT_OK, add_mask_args, mask_options, print_artifacts, progress
+from ..pipeline.stages import stage_mask, stage_reflectance
+from .common import (
+    EXIT_OK,
+    add_mask_args,
+    add_reflectance_args,
+    mask_options,
+    print_artifacts,
+    progress,
+    reflectance_options,
+)
 
 
 def register(sub: Any) -> None:
@@ -28,6 +37,7 @@ def register(sub: Any) -> None:
     p.add_argument("--polarity", choices=("substrate", "master"), default="substrate",
                    help="the part the mask is laid on (default: the substrate)")
     add_mask_args(p)
+    add_reflectance_args(p)
     p.add_argument("--out", type=Path, required=True, metavar="DIR2", help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty output folder")
     p.set_defaults(func=run)
@@ -35,11 +45,15 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     design = load_design(args.design)
-    options = BuildOptions(polarities=(args.polarity,),
-                           mask=mask_options(args, polarity=args.polarity))
+    mask = mask_options(args, polarity=args.polarity)
+    options = BuildOptions(polarities=(args.polarity,), mask=mask,
+                           reflectance=reflectance_options(args))
+    if options.reflectance is not None:  # refuse before the output folder is touched
+        options.reflectance.check(design, mask.polarity, mask.lattice)
     with claim_out_dir(args.out, force=args.force, stem=design.name) as out:
         ctx = BuildContext(design=design, out_dir=out, options=options, progress=progress)
         stage_mask(ctx)
+        stage_reflectance(ctx)
         ctx.extra["source"] = {"design_file": str(args.design),
                                "sha256": sha256_file(args.design)}
         write_manifest(ctx)

@@ -13,6 +13,7 @@ from ..export.stl import cap_template, check_stl_tolerance
 from ..model.constants import TOL
 from ..model.design import Design
 from ..model.polarity import POLARITIES, Polarity
+from ..reflectance.options import ReflectanceOptions
 
 __all__ = ["BuildOptions", "FORMATS", "LARGE"]
 
@@ -40,6 +41,8 @@ class BuildOptions:
     mask: MaskOptions = field(default_factory=MaskOptions)
     #: lift the caps of :data:`LARGE` (dimples, STL and STEP bytes) for a machine that has room
     allow_large: bool = False
+    #: print this reflectance function as the film over the dimples (``--reflectance``)
+    reflectance: ReflectanceOptions | None = None
 
     def __post_init__(self) -> None:
         pols = tuple(Polarity.parse(p).value for p in self.polarities)
@@ -74,6 +77,8 @@ class BuildOptions:
         m = self.mask
         mask_artwork(design, fids, toner_side=m.toner_side, scale_x=m.scale_x,
                      scale_y=m.scale_y, polarity=m.polarity, lattice=m.lattice)
+        if self.reflectance is not None:
+            self.reflectance.check(design, m.polarity, m.lattice)
 
     def estimate(self, design: Design) -> dict[str, float]:
         """Dimples, and bytes of one STL and one STEP file, before anything is built."""

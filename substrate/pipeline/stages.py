@@ -26,10 +26,12 @@ from ..export.step import write_step
 from ..export.stl import write_stl
 from ..io import atomic_write_text
 from ..optics import Film
+from ..reflectance import prepare, write_reflectance_film
 from .context import BuildContext
 
 __all__ = ["STAGES", "stage_centers", "stage_cad", "stage_mask_template", "stage_profiles",
-           "stage_mask", "stage_heightmaps", "stage_previews", "stage_spec_sheet"]
+           "stage_mask", "stage_reflectance", "stage_heightmaps", "stage_previews",
+           "stage_spec_sheet"]
 
 
 def stage_centers(ctx: BuildContext) -> None:
@@ -149,6 +151,21 @@ def stage_mask(ctx: BuildContext) -> None:
     }
 
 
+def stage_reflectance(ctx: BuildContext) -> None:
+    """The reflectance film when a function is given (roles ``reflectance_film_pdf``,
+    ``reflectance_film_tiff``; with the simulation ``reflectance_simulation_json``,
+    ``reflectance_frames_png``, ``reflectance_dimple_png``)."""
+    r, m = ctx.options.reflectance, ctx.options.mask
+    if r is None:
+        return
+    job = prepare(ctx.design, r, toner_side=m.toner_side, scale_x=m.scale_x,
+                  scale_y=m.scale_y, polarity=m.polarity, lattice=m.lattice)
+    arts, section = write_reflectance_film(job, ctx.out_dir, ctx.stem, ctx.progress)
+    for a in arts:
+        ctx.add(a.role, a.path, a.description, **a.facts)
+    ctx.extra["reflectance"] = section
+
+
 def stage_heightmaps(ctx: BuildContext) -> None:
     """The plate height map PNG, the Zemax grid sag and the x-y-z sag table."""
     d = ctx.design
@@ -220,6 +237,7 @@ STAGES: tuple[tuple[str, Callable[[BuildContext], None]], ...] = (
     ("mask sampling template", stage_mask_template),
     ("reference profiles", stage_profiles),
     ("mask artwork", stage_mask),
+    ("reflectance film", stage_reflectance),
     ("height maps", stage_heightmaps),
     ("previews", stage_previews),
     ("spec sheet", stage_spec_sheet),

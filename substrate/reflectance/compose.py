@@ -1,0 +1,116 @@
+"""The film's samples: every dimple's reflectance function halftoned onto its film samples."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..model.design import Design
+from ..optics import Film
+from .function import ReflectanceMap
+from .halftone import (
+    BINARY,
+    EchoModel,
+    echo_model,
+    halftone_error,
+    reduce_echo_binary,
+    reduce_echo_grey,
+    thresholds,
+)
+from .sampling import (
+    Placement,
+    SampleGrid,
+    dimple_coefficients,
+    place_image,
+    sample_grid,
+    targets,
+)
+
+__all__ = ["FilmSamples", "compose_film", "CHUNK_DIMPLES", "film_values"]
+
+#: dimples halftoned at a time (memory: a chunk's (J, M) arrays stay near 100 MB)
+CHUNK_DIMPLES = 12288
+
+
+@dataclass(frozen=True, eq=False)
+class FilmSamples:
+    """The film of every dimple and how it was made."""
+
+    grid: SampleGrid
+    model: EchoModel
+    #: (M, N * N) uint8 transmittance, 255 clear, 0 opaque
+    values: np.ndarray
+    #: (M, 6) cell-averaged reflectance coefficients, (M,) share of each cell on the image
+    coefficients: np.ndarray
+    coverage: np.ndarray
+    placement: Placement
+    halftone: str
+    echo_iterations: int
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def bits(self) -> int:
+        return 1 if self.halftone in BINARY else 8
+
+
+def film_values(ideal: np.ndarray, model: EchoModel, halftone: str, thr: np.ndarray | None,
+                iterations: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
+    """One chunk: targets ``ideal`` (C, m) on the cap samples -> film (J, m) in [0, 1], the
+    discrete-model error per dimple before and after echo reduction, and the iteration log."""
+    j, m = model.inside.size, ideal.shape[1]
+    land = model.land[:, None]
+    if halftone in BINARY:
+        h = np.zeros((j, m), bool)
+        h[model.cap] = ideal > thr[None, :]
+        t = h.copy()
+        t[~model.inside] = land[~model.inside] > 0
+        before = halftone_error(t, h, model)
+        t, log = reduce_echo_binary(t, h, model, iterations)
+        return t, before, halftone_error(t, h, model), log
+    g = np.zeros((j, m))
+    g[model.cap] = ideal
+    t = g.copy()
+    t[~model.inside] = np.broadcast_to(land, (j, m))[~model.inside]
+    before = halftone_error(t, g, model)
+    t, log = reduce_echo_grey(t, g, model, iterations)
+    return t, before, halftone_error(t, g, model), log
+
+
+def compose_film(design: Design, rmap: ReflectanceMap, *, halftone: str = "hex27",
+                 echo_iterations: int = 4, samples: int = 32, film: Film | None = None,
+                 fit: str | float = "fit") -> FilmSamples:
+    """Place, sample and halftone ``rmap`` on ``design``'s dimples (see the package doc)."""
+    grid = sample_grid(design, samples, film)
+    model = echo_model(grid)
+    placement = place_image(design, rmap.width, rmap.height, fit)
+    coeffs, coverage = dimple_coefficients(rmap, design, placement)
+    dirs = grid.primary.reshape(-1, 3)[model.cap]
+    thr = thresholds(design.lattice.axial, halftone) if halftone in BINARY else None
+    count = len(coeffs)
+    values = np.empty((count, grid.flat), np.uint8)
+    err0 = np.empty(count)
+    err1 = np.empty(count)
+    logs = []
+    for a in range(0, count, CHUNK_DIMPLES):
+        b = min(a + CHUNK_DIMPLES, count)
+        ideal = targets(coeffs[a:b], dirs).T
+        t, e0, e1, log = film_values(ideal, model, halftone,
+                                     None if thr is None else thr[a:b], echo_iterations)
+        values[a:b] = (np.where(t.T, 255, 0) if t.dtype == bool
+                       else np.rint(t.T * 255)).astype(np.uint8)
+        err0[a:b], err1[a:b] = e0, e1
+        logs.append(log)
+    n_dir = len(model.cap)
+    stats = {
+        "dimples": int(count),
+        "cap_samples_per_dimple": int(n_dir),
+        "echo_reduction_log": logs,
+        "discrete_rms_before": float(np.sqrt(err0.sum() / (count * n_dir))),
+        "discrete_rms_after": float(np.sqrt(err1.sum() / (count * n_dir))),
+        "dimples_on_image": int(np.count_nonzero(coverage > 0.999)),
+    }
+    return FilmSamples(grid=grid, model=model, values=values, coefficients=coeffs,
+                       coverage=coverage, placement=placement, halftone=halftone,
+                       echo_iterations=int(echo_iterations), stats=stats)

@@ -1,0 +1,135 @@
+"""An image stack with its light directions (an ``.lp`` file), fitted to the PTM biquadratic.
+
+``.lp`` as RTI tools write it: an optional first line with the number of images, then one
+line per image, ``<image file> <lx> <ly> <lz>``: the file (relative to the ``.lp`` file's
+folder; a name may contain spaces, the last three fields are the vector) and the vector
+towards the light in image axes (x right, y up, z towards the camera). Blank lines and
+lines starting with ``#`` are skipped. Vectors are normalised; ``lz`` must be > 0.
+
+Every pixel is fitted by least squares, over all images, to
+``r(u, v) = a0 u^2 + a1 v^2 + a2 u v + a3 u + a4 v + a5`` with ``(u, v)`` the normalised
+``(lx, ly)``: one pseudo-inverse of the 6-column design matrix serves every pixel. Images
+are read with PIL as grey in [0, 1]: 8-bit / 255, 16-bit / 65535, colour by Rec. 709 luma.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ReflectanceCorrupt, ReflectanceError
+from .function import LUMA, ReflectanceMap, basis
+
+__all__ = ["read_lp", "fit_lp", "fit_biquadratic", "MIN_IMAGES"]
+
+#: the biquadratic has six coefficients
+MIN_IMAGES = 6
+#: the design matrix is refused beyond this condition number (lights too close together)
+MAX_CONDITION = 1e6
+_MAX_LP_BYTES = 1 << 20
+
+
+def read_lp(path: str | Path) -> list[tuple[Path, np.ndarray]]:
+    """``(image path, unit light vector)`` per line of an ``.lp`` file (module doc)."""
+    path = Path(path)
+    raw = path.read_bytes()[:_MAX_LP_BYTES + 1]
+    if len(raw) > _MAX_LP_BYTES:
+        raise ReflectanceCorrupt(f"{path}: more than {_MAX_LP_BYTES} bytes: not an .lp file")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ReflectanceCorrupt(f"{path}: not text: an .lp file is lines of 'image lx ly "
+                                 "lz'") from None
+    lines = [(i, ln.strip()) for i, ln in enumerate(text.splitlines(), 1)]
+    lines = [(i, ln) for i, ln in lines if ln and not ln.startswith("#")]
+    count = None
+    if lines and len(lines[0][1].split()) == 1 and lines[0][1].isdigit():
+        count = int(lines[0][1])
+        lines = lines[1:]
+    out = []
+    for i, ln in lines:
+        parts = ln.split()
+        if len(parts) < 4:
+            raise ReflectanceCorrupt(f"{path}: line {i} {ln!r} must be 'image lx ly lz'")
+        try:
+            v = np.array([float(p) for p in parts[-3:]])
+        except ValueError:
+            raise ReflectanceCorrupt(f"{path}: line {i}: light vector {' '.join(parts[-3:])!r} "
+                                     "must be three numbers") from None
+        n = float(np.linalg.norm(v))
+        if not (np.isfinite(v).all() and n > 0):
+            raise ReflectanceCorrupt(f"{path}: line {i}: light vector {v.tolist()} must be "
+                                     "finite and non-zero")
+        if v[2] <= 0:
+            raise ReflectanceCorrupt(f"{path}: line {i}: light vector {v.tolist()} must have "
+                                     "lz > 0 (a light above the object)")
+        out.append((path.parent / ln.rsplit(None, 3)[0], v / n))
+    if count is not None and count != len(out):
+        raise ReflectanceCorrupt(f"{path}: the first line says {count} images, {len(out)} "
+                                 "lines follow")
+    if len(out) < MIN_IMAGES:
+        raise ReflectanceCorrupt(f"{path}: {len(out)} images, the biquadratic fit needs at least "
+                                 f"{MIN_IMAGES}")
+    return out
+
+
+def _grey(path: Path) -> np.ndarray:
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as im:
+            im.load()
+            if im.mode in ("I;16", "I;16B", "I;16L", "I"):
+                a = np.asarray(im, dtype=np.float64) / 65535.0
+            elif im.mode in ("L", "1", "P", "LA", "PA"):
+                a = np.asarray(im.convert("L"), dtype=np.float64) / 255.0
+            else:
+                a = np.asarray(im.convert("RGB"), dtype=np.float64) / 255.0 @ np.asarray(LUMA)
+    except FileNotFoundError:
+        raise ReflectanceError(f"{path}: image named in the .lp file not found") from None
+    except (UnidentifiedImageError, OSError, ValueError) as e:
+        raise ReflectanceCorrupt(f"{path}: cannot read the image ({e})") from None
+    return a
+
+
+def fit_biquadratic(images: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, dict]:
+    """Least-squares PTM coefficients of an image stack.
+
+    ``images`` (K, H, W) grey, ``dirs`` (K, 3) unit light vectors; returns (H, W, 6) and the
+    fit's facts (RMS residual, design matrix condition number).
+    """
+    dirs = np.asarray(dirs, float)
+    a = basis(dirs[:, 0], dirs[:, 1])  # (K, 6)
+    cond = float(np.linalg.cond(a))
+    if not math.isfinite(cond) or cond > MAX_CONDITION:
+        raise ReflectanceError(f"light directions give a design matrix of condition {cond:.3g} "
+                               f"(limit {MAX_CONDITION:g}): the lights must spread over the "
+                               "hemisphere to fix six coefficients")
+    k, h, w = images.shape
+    y = images.reshape(k, h * w)
+    coef = np.linalg.pinv(a) @ y  # (6, H W)
+    resid = y - a @ coef
+    facts = {"images": int(k), "fit_rms": float(np.sqrt(np.mean(resid * resid))),
+             "condition_number": cond}
+    return coef.T.reshape(h, w, 6), facts
+
+
+def fit_lp(path: str | Path) -> ReflectanceMap:
+    """Read an ``.lp`` file and its images and fit the biquadratic (module doc)."""
+    entries = read_lp(path)
+    first = _grey(entries[0][0])
+    stack = np.empty((len(entries),) + first.shape, dtype=np.float64)
+    stack[0] = first
+    for i, (p, _) in enumerate(entries[1:], 1):
+        g = _grey(p)
+        if g.shape != first.shape:
+            raise ReflectanceCorrupt(f"{p}: {g.shape[1]} x {g.shape[0]} px, the first image "
+                                     f"{entries[0][0].name} is {first.shape[1]} x {first.shape[0]}")
+        stack[i] = g
+    dirs = np.array([v for _, v in entries])
+    coef, facts = fit_biquadratic(stack, dirs)
+    src = {"format": "lp", "file": str(path), "width": int(first.shape[1]),
+           "height": int(first.shape[0]), **facts}
+    return ReflectanceMap(coefficients=coef, source=src, light_dirs=dirs)
