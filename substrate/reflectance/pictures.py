@@ -10,9 +10,9 @@ import numpy as np
 from ..io import atomic_path
 from ..model.design import Design
 from ..optics import Film
+from .halftone import period_ids
 from .raster import nearest_dimple
 from .sampling import SampleGrid, field_box
-from .halftone import period_ids
 from .simulate import LOWPASS_DEPTH, Simulation, trace_dimple
 
 __all__ = ["dimple_picture", "plot_frames", "plot_dimple", "PICTURE_PX"]

@@ -9,11 +9,13 @@ across the sheet: the centre goes through the artwork's page transform backwards
 mirror, printer factors, a master's frame) to part coordinates, to the nearest dimple
 (hexagonal rounding on the lattice) and to the film sample under it.
 
-Inside the dimple field (the box of the rims) a pixel takes the value of the sample it falls
-on, and is opaque between the dimples' sample squares; outside the field it is clear, so
-the registration artwork's windows stay open. The artwork's regions (marks' frames,
-verniers, scale bars, text) are dark: :func:`artwork_dark` fills them at the same pixel
-centres with the nonzero rule, as the PDF does.
+A pixel on a dimple's sample square takes that sample's value. The land between the dimples
+is opaque (its flat mirror would flash when the light stands behind the viewer) within the
+box of the dimple centres and within ``LAND_BAND_MM`` of every rim; everything else is clear,
+so the registration artwork's windows, which keep ``FIELD_GAP_MM`` from every rim, stay
+open. The artwork's regions (marks' frames, verniers, scale bars, text) are dark:
+:func:`artwork_dark` fills them at the same pixel centres with the nonzero rule, as the PDF
+does.
 """
 
 from __future__ import annotations
@@ -25,14 +27,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from registration.artwork import Artwork, PageTransform
+from registration.fiducials import FIELD_GAP_MM
 
 from ..errors import ReflectanceError
 from ..model.design import Design
-from .sampling import SampleGrid, field_box
+from .sampling import SampleGrid
 
 __all__ = ["DeviceGrid", "film_bands", "artwork_dark", "layer_edges", "nearest_dimple",
            "BAND_ROWS", "DPI_RANGE"]
 
+#: opaque land reaches this far beyond a rim (half the artwork's gap from the rims)
+LAND_BAND_MM = FIELD_GAP_MM / 2
 #: rows rendered at a time (memory: a band of 256 rows of an A4 sheet at 2400 dpi is 5 Mpx)
 BAND_ROWS = 256
 DPI_RANGE = (72, 9600)
@@ -104,8 +109,9 @@ def film_bands(design: Design, grid: SampleGrid, values: np.ndarray, t: PageTran
 
     ``values`` (M, N * N) uint8 are the film samples of every dimple (255 clear).
     """
-    fx0, fy0, fx1, fy1 = field_box(design)
     centres = design.lattice.centers
+    (cx0, cy0), (cx1, cy1) = centres.min(axis=0), centres.max(axis=0)
+    band = (design.cap.rim_radius_mm + LAND_BAND_MM) ** 2
     half = grid.diameter_mm / 2
     n, p = grid.samples, grid.pixel_mm
     for row0 in range(0, dev.rows, band_rows):
@@ -121,10 +127,10 @@ def film_bands(design: Design, grid: SampleGrid, values: np.ndarray, t: PageTran
         col = np.floor((lx + half) / p).astype(np.int64)
         row = np.floor((half - ly) / p).astype(np.int64)
         ok = (m >= 0) & (col >= 0) & (col < n) & (row >= 0) & (row < n)
-        out = np.zeros(x.shape, np.uint8)
+        land = (m >= 0) & (((x >= cx0) & (x <= cx1) & (y >= cy0) & (y <= cy1))
+                           | (lx * lx + ly * ly <= band))
+        out = np.where(land, 0, 255).astype(np.uint8)
         out[ok] = values[mm[ok], row[ok] * n + col[ok]]
-        outside = (x < fx0) | (x > fx1) | (y < fy0) | (y > fy1)
-        out[outside] = 255
         yield row0, out
 
 

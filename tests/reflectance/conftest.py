@@ -1,0 +1,169 @@
+"""Shared by the reflectance tests: independent generators of reflectance data (a Lambertian
+and a Phong-lit relief, a textured sphere as in the seed's Fig. 9), a least-squares PTM fit
+written here with ``numpy.linalg.lstsq``, a PTM file writer written here byte by byte, a
+small design, and a real PDF renderer (PDFium)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from substrate import Design
+
+
+def _relief(h: int, w: int):
+    """Unit normals (h, w, 3) of a relief of Gaussian bumps and a ridge, image axes (x right,
+    y up, row 0 at the top), and an albedo in [0.35, 0.95]."""
+    y, x = np.mgrid[0:h, 0:w].astype(float)
+    y = (h - 1 - y)  # y up
+    z = 6.0 * np.exp(-((x - 0.35 * w) ** 2 + (y - 0.55 * h) ** 2) / (0.02 * w * w))
+    z += 4.0 * np.exp(-((x - 0.7 * w) ** 2 + (y - 0.3 * h) ** 2) / (0.01 * w * w))
+    z += 2.0 * np.sin(2 * math.pi * x / (0.5 * w)) * np.exp(-((y - 0.8 * h) / (0.08 * h)) ** 2)
+    gy, gx = np.gradient(z)
+    gy = -gy  # rows run down, y runs up
+    n = np.dstack([-gx, -gy, np.ones_like(z)])
+    n /= np.linalg.norm(n, axis=2, keepdims=True)
+    albedo = 0.65 + 0.3 * np.cos(2 * math.pi * x / w) * np.cos(2 * math.pi * y / h)
+    return n, albedo
+
+
+def _sphere(h: int, w: int):
+    """A textured sphere (seed Fig. 9): normals of a sphere filling the image's short side,
+    a checker texture as the albedo, background facing up with albedo 0.2."""
+    y, x = np.mgrid[0:h, 0:w].astype(float)
+    r = 0.45 * min(h, w)
+    dx, dy = (x - (w - 1) / 2) / r, ((h - 1) / 2 - y) / r
+    inside = dx * dx + dy * dy < 1
+    nz = np.sqrt(np.clip(1 - dx * dx - dy * dy, 0, 1))
+    n = np.where(inside[..., None], np.dstack([dx, dy, nz]), np.array([0.0, 0.0, 1.0]))
+    checker = ((np.floor(4 * dx) + np.floor(4 * dy)) % 2 == 0)
+    albedo = np.where(inside, np.where(checker, 0.9, 0.45), 0.2)
+    return n, albedo
+
+
+def _light_dirs(rings=(15, 35, 55, 70), per_ring=12):
+    """A capture dome: unit light vectors on rings of polar angle (deg), plus the zenith."""
+    out = [(0.0, 0.0, 1.0)]
+    for i, t in enumerate(rings):
+        t = math.radians(t)
+        for k in range(per_ring):
+            a = 2 * math.pi * (k + 0.5 * (i % 2)) / per_ring
+            out.append((math.sin(t) * math.cos(a), math.sin(t) * math.sin(a), math.cos(t)))
+    return np.array(out)
+
+
+def _lambert(n, albedo, dirs):
+    """Images (K, h, w): albedo * max(0, n . l)."""
+    return albedo[None] * np.clip(np.einsum("hwc,kc->khw", n, dirs), 0, None)
+
+
+def _phong(n, albedo, dirs, ks=0.35, power=12):
+    """Lambert plus a Phong lobe for a viewer on the z axis."""
+    v = np.array([0.0, 0.0, 1.0])
+    nl = np.einsum("hwc,kc->khw", n, dirs)
+    r = 2 * nl[..., None] * n[None] - dirs[:, None, None, :]
+    spec = np.clip(np.einsum("khwc,c->khw", r, v), 0, None) ** power
+    return np.clip(albedo[None] * np.clip(nl, 0, None) * 0.75 + ks * spec * (nl > 0), 0, 1)
+
+
+def _lstsq_fit(images, dirs):
+    """PTM coefficients (h, w, 6) by least squares, written out here: columns u^2, v^2, uv,
+    u, v, 1 of the normalised light's x and y."""
+    u, v = dirs[:, 0], dirs[:, 1]
+    a = np.stack([u * u, v * v, u * v, u, v, np.ones_like(u)], axis=1)
+    k, h, w = images.shape
+    sol, *_ = np.linalg.lstsq(a, images.reshape(k, -1), rcond=None)
+    return sol.T.reshape(h, w, 6)
+
+
+def _ptm_file(fmt, planes, scale, bias, rgb=None, one_line_size=False):
+    """A PTM 1.2 file, byte by byte: ``planes`` is a list of (h, w, 6) uint8 coefficient
+    blocks with row 0 at the top (written bottom row first); ``rgb`` (h, w, 3) uint8."""
+    h, w = planes[0].shape[:2]
+    size = f"{w} {h}\n" if one_line_size else f"{w}\n{h}\n"
+    head = f"PTM_1.2\n{fmt}\n{size}" + " ".join(repr(float(s)) for s in scale) + "\n"
+    head += " ".join(str(int(b)) for b in bias) + "\n"
+    body = b""
+    for p in planes:
+        for row in range(h - 1, -1, -1):
+            body += bytes(np.asarray(p[row], np.uint8).ravel().tolist())
+    if rgb is not None:
+        for row in range(h - 1, -1, -1):
+            body += bytes(np.asarray(rgb[row], np.uint8).ravel().tolist())
+    return head.encode("ascii") + body
+
+
+def _small(**kw) -> Design:
+    """The seed's 1.0 mm dimples on a small plate (a few hundred dimples)."""
+    fields = dict(name="refl", dimple_diameter_mm=1.0, subtended_angle_deg=70.0, pitch_mm=1.05,
+                  size_mm=(24.0, 22.0), margin_mm=4.0, base_thickness_mm=2.0)
+    fields.update(kw)
+    return Design(**fields)
+
+
+@pytest.fixture(scope="session")
+def gen():
+    """The generators: relief, sphere, light_dirs, lambert, phong, lstsq_fit, ptm_file,
+    small (a design)."""
+    class G:
+        relief = staticmethod(_relief)
+        sphere = staticmethod(_sphere)
+        light_dirs = staticmethod(_light_dirs)
+        lambert = staticmethod(_lambert)
+        phong = staticmethod(_phong)
+        lstsq_fit = staticmethod(_lstsq_fit)
+        ptm_file = staticmethod(_ptm_file)
+        small = staticmethod(_small)
+
+    return G
+
+
+@pytest.fixture(scope="session")
+def relief_ptm(tmp_path_factory):
+    """A Lambertian relief (96 x 72 px), fitted here and written as PTM_FORMAT_LUM by the
+    package's writer; returns (path, fitted coefficients in [0, 1] units)."""
+    from substrate.reflectance import write_ptm
+
+    n, albedo = _relief(72, 96)
+    dirs = _light_dirs()
+    coef = _lstsq_fit(_lambert(n, albedo, dirs), dirs)
+    path = tmp_path_factory.mktemp("ptm") / "relief.ptm"
+    write_ptm(path, "PTM_FORMAT_LUM", coef * 255)
+    return path, coef
+
+
+def _render(pdf_path, dpi=1270):
+    """Grey PDFium raster as darkness in [0, 1], and the page size in mm from the PDF."""
+    pdfium = pytest.importorskip("pypdfium2")
+    doc = pdfium.PdfDocument(str(pdf_path))
+    try:
+        page = doc[0]
+        w_pt, h_pt = page.get_size()
+        n = round(w_pt * dpi / 72)
+        bitmap = page.render(scale=n / w_pt * (1 - 1e-6), grayscale=True)
+        a = bitmap.to_numpy()
+        page.close()
+    finally:
+        doc.close()
+    a = a[..., 0] if a.ndim == 3 else a
+    return 1.0 - a.astype(float) / 255.0, (w_pt / 72 * 25.4, h_pt / 72 * 25.4)
+
+
+@pytest.fixture
+def render():
+    """``render(pdf_path, dpi=1270)``: (darkness raster, page size in mm)."""
+    return _render
+
+
+@pytest.fixture(scope="session")
+def phong_ptm(tmp_path_factory):
+    """A Phong-lit relief (96 x 72 px), fitted here, written as PTM_FORMAT_LUM: sharper
+    changes over the lighting directions than the Lambertian one."""
+    from substrate.reflectance import write_ptm
+
+    n, albedo = _relief(72, 96)
+    dirs = _light_dirs()
+    coef = _lstsq_fit(_phong(n, albedo, dirs, ks=0.6, power=6), dirs)
+    path = tmp_path_factory.mktemp("ptm") / "phong.ptm"
+    write_ptm(path, "PTM_FORMAT_LUM", coef * 255)
+    return path, coef
