@@ -76,7 +76,7 @@ def write_film_pdf(path: str | Path, art: Artwork, dev: DeviceGrid, image: bytes
     W, H = dev.page_mm
     w_pt, h_pt = W * PT_PER_MM, H * PT_PER_MM
     iw, ih = dev.cols * dev.pixel_mm * PT_PER_MM, dev.rows * dev.pixel_mm * PT_PER_MM
-    content = (f"q\n{iw:.4f} 0 0 {ih:.4f} 0 {h_pt - ih:.4f} cm\n/Im0 Do\nQ\n".encode()
+    content = (f"q\n{iw:.6f} 0 0 {ih:.6f} 0 {h_pt - ih:.6f} cm\n/Im0 Do\nQ\n".encode()
                + _path_ops(art))
     img_head = (f"<< /Type /XObject /Subtype /Image /Width {dev.cols} /Height {dev.rows} "
                 f"/ColorSpace /DeviceGray /BitsPerComponent {bits} /Interpolate false "
@@ -86,7 +86,7 @@ def write_film_pdf(path: str | Path, art: Artwork, dev: DeviceGrid, image: bytes
     objects = [
         b"<< /Type /Catalog /Pages 2 0 R >>",
         b"<< /Type /Pages /Kids [3 0 R] /Count 1 >>",
-        (f"<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {w_pt:.4f} {h_pt:.4f}] "
+        (f"<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {w_pt:.6f} {h_pt:.6f}] "
          "/Resources << /XObject << /Im0 5 0 R >> >> /Contents 4 0 R >>").encode(),
         _stream(b"<< /Filter /FlateDecode >>", zlib.compress(content, _ZLIB_LEVEL)),
         _stream(img_head, zlib.compress(image, _ZLIB_LEVEL)),
