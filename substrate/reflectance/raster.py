@@ -4,12 +4,14 @@
 covers page ``x in [col p, (col + 1) p]`` and ``y in [H - (row + 1) p, H - row p]``: the grid
 starts at the page's top-left corner, as a printer starts its raster, and has
 ``ceil(W / p) x ceil(H / p)`` pixels (the last column and row may run past the page by less
-than a pixel). Every pixel is computed on its own from its centre, so nothing accumulates
-across the sheet: the centre goes through the artwork's page transform backwards (toner
-mirror, printer factors, a master's frame) to part coordinates, to the nearest dimple
-(hexagonal rounding on the lattice) and to the film sample under it.
+than a pixel). Every pixel is computed on its own from its index, so nothing accumulates
+across the sheet: each dimple's square is found from the dimple's exact centre through the
+artwork's page transform (toner mirror, printer factors, a master's frame), and each pixel
+centre there goes back through the transform to part coordinates and to the film sample
+under it.
 
-A pixel on a dimple's sample square takes that sample's value. The land between the dimples
+A pixel on a dimple's sample square takes that sample's value (the cap's samples win where
+two squares overlap off the caps). The land between the dimples
 is opaque (its flat mirror would flash when the light stands behind the viewer) within the
 box of the dimple centres and within ``LAND_BAND_MM`` of every rim; everything else is clear,
 so the registration artwork's windows, which keep ``FIELD_GAP_MM`` from every rim, stay
@@ -33,8 +35,8 @@ from ..errors import ReflectanceError
 from ..model.design import Design
 from .sampling import SampleGrid
 
-__all__ = ["DeviceGrid", "film_bands", "artwork_dark", "layer_edges", "nearest_dimple",
-           "BAND_ROWS", "DPI_RANGE"]
+__all__ = ["DeviceGrid", "film_image", "film_bands", "artwork_dark", "layer_edges",
+           "nearest_dimple", "BAND_ROWS", "DPI_RANGE"]
 
 #: opaque land reaches this far beyond a rim (half the artwork's gap from the rims)
 LAND_BAND_MM = FIELD_GAP_MM / 2
@@ -102,36 +104,90 @@ def nearest_dimple(design: Design, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return lat.index_of(axial)
 
 
+def _rows_between(dev: DeviceGrid, t: PageTransform, y_lo: float, y_hi: float) -> np.ndarray:
+    """Device rows whose centres lie at part y in [y_lo, y_hi]."""
+    p, h = dev.pixel_mm, dev.page_mm[1]
+    a, b = sorted((t.ay * y_lo + t.by, t.ay * y_hi + t.by))
+    r0 = max(int(math.ceil((h - b) / p - 0.5)), 0)
+    r1 = min(int(math.floor((h - a) / p - 0.5)), dev.rows - 1)
+    return np.arange(r0, r1 + 1)
+
+
+def _stamp(out: np.ndarray, dev: DeviceGrid, t: PageTransform, grid: SampleGrid,
+           values: np.ndarray, idx: np.ndarray, xc: np.ndarray, yc: float, ext: float,
+           rows: np.ndarray, band2: float, caps_only: bool) -> None:
+    """Write the pixels of dimples ``idx`` (one lattice row at part y ``yc``) in ``rows``."""
+    if not len(rows):
+        return
+    p, n, s, half = dev.pixel_mm, grid.samples, grid.pixel_mm, grid.diameter_mm / 2
+    ly = (dev.page_mm[1] - (rows + 0.5) * p - t.by) / t.ay - yc  # (R,)
+    ri = np.floor((half - ly) / s).astype(np.int64)
+    u_lo = np.minimum(t.ax * (xc - ext), t.ax * (xc + ext)) + t.bx
+    width = int(math.ceil(2 * ext * abs(t.ax) / p)) + 2
+    cols = np.ceil(u_lo / p - 0.5).astype(np.int64)[:, None] + np.arange(width)  # (B, S)
+    lx = ((cols + 0.5) * p - t.bx) / t.ax - xc[:, None]
+    ci = np.floor((lx + half) / s).astype(np.int64)
+    in_sq = ((ri >= 0) & (ri < n))[None, :, None] & ((ci >= 0) & (ci < n))[:, None, :]
+    r2 = (lx * lx)[:, None, :] + (ly * ly)[None, :, None]
+    ok = ((cols >= 0) & (cols < dev.cols))[:, None, :]
+    sample = np.clip(ri, 0, n - 1)[None, :, None] * n + np.clip(ci, 0, n - 1)[:, None, :]
+    rr = np.broadcast_to(rows[None, :, None], r2.shape)
+    cc = np.broadcast_to(cols[:, None, :], r2.shape)
+    if not caps_only:
+        band = ok & ~in_sq & (r2 <= band2)
+        out[rr[band], cc[band]] = 0
+        w = ok & in_sq
+    else:
+        w = ok & in_sq & grid.inside.ravel()[sample]
+    m = np.broadcast_to(idx[:, None, None], r2.shape)
+    out[rr[w], cc[w]] = values[m[w], sample[w]]
+
+
+def film_image(design: Design, grid: SampleGrid, values: np.ndarray, t: PageTransform,
+               dev: DeviceGrid) -> np.ndarray:
+    """The film raster (rows, cols) uint8, 255 clear, 0 opaque (module doc).
+
+    ``values`` (M, N * N) uint8 are the film samples of every dimple (255 clear). Each lattice
+    row of dimples is stamped onto the pixels around it; where two rows' squares overlap
+    (off the caps) the later row's land sample stays, and then the samples over every cap
+    are written again, so each cap shows its own.
+    """
+    out = np.full((dev.rows, dev.cols), 255, np.uint8)
+    c = design.lattice.centers
+    half, rim = grid.diameter_mm / 2, design.cap.rim_radius_mm
+    ext = half + LAND_BAND_MM
+    band2 = (rim + LAND_BAND_MM) ** 2
+    (cx0, cy0), (cx1, cy1) = c.min(axis=0), c.max(axis=0)
+    box = _rows_between(dev, t, cy0, cy1)
+    if len(box):
+        u = sorted((t.ax * cx0 + t.bx, t.ax * cx1 + t.bx))
+        c0 = max(int(math.ceil(u[0] / dev.pixel_mm - 0.5)), 0)
+        c1 = min(int(math.floor(u[1] / dev.pixel_mm - 0.5)), dev.cols - 1)
+        out[box[0]:box[-1] + 1, c0:c1 + 1] = 0
+    ys, group = np.unique(np.round(c[:, 1], 9), return_inverse=True)
+    order = np.argsort(group, kind="stable")
+    bounds = np.searchsorted(group[order], np.arange(len(ys) + 1))
+    gap = float(np.min(np.diff(ys))) if len(ys) > 1 else np.inf
+    reach = gap - ext  # rows of a group nearer its centre than this no other group touches
+    for caps_only in (False, True):
+        for g, yc in enumerate(ys):
+            idx = order[bounds[g]:bounds[g + 1]]
+            rows = _rows_between(dev, t, yc - ext, yc + ext)
+            if caps_only:
+                ly = (dev.page_mm[1] - (rows + 0.5) * dev.pixel_mm - t.by) / t.ay - yc
+                rows = rows[np.abs(ly) >= reach]
+            _stamp(out, dev, t, grid, values, idx, c[idx, 0], float(yc), ext, rows, band2,
+                   caps_only)
+    return out
+
+
 def film_bands(design: Design, grid: SampleGrid, values: np.ndarray, t: PageTransform,
                dev: DeviceGrid, band_rows: int = BAND_ROWS
                ) -> Iterator[tuple[int, np.ndarray]]:
-    """The film raster band by band: ``(row0, uint8 (rows, cols))``, 255 clear, 0 opaque.
-
-    ``values`` (M, N * N) uint8 are the film samples of every dimple (255 clear).
-    """
-    centres = design.lattice.centers
-    (cx0, cy0), (cx1, cy1) = centres.min(axis=0), centres.max(axis=0)
-    band = (design.cap.rim_radius_mm + LAND_BAND_MM) ** 2
-    half = grid.diameter_mm / 2
-    n, p = grid.samples, grid.pixel_mm
+    """:func:`film_image` band by band: ``(row0, uint8 (rows, cols))``."""
+    img = film_image(design, grid, values, t, dev)
     for row0 in range(0, dev.rows, band_rows):
-        row1 = min(row0 + band_rows, dev.rows)
-        px, py = dev.centres(row0, row1)
-        x = ((px - t.bx) / t.ax)[None, :]
-        y = ((py - t.by) / t.ay)[:, None]
-        x, y = np.broadcast_arrays(x, y)
-        m = nearest_dimple(design, x, y)
-        mm = np.maximum(m, 0)
-        lx = x - centres[mm, 0]
-        ly = y - centres[mm, 1]
-        col = np.floor((lx + half) / p).astype(np.int64)
-        row = np.floor((half - ly) / p).astype(np.int64)
-        ok = (m >= 0) & (col >= 0) & (col < n) & (row >= 0) & (row < n)
-        land = (m >= 0) & (((x >= cx0) & (x <= cx1) & (y >= cy0) & (y <= cy1))
-                           | (lx * lx + ly * ly <= band))
-        out = np.where(land, 0, 255).astype(np.uint8)
-        out[ok] = values[mm[ok], row[ok] * n + col[ok]]
-        yield row0, out
+        yield row0, img[row0:row0 + band_rows].copy()
 
 
 def layer_edges(art: Artwork) -> list[np.ndarray]:
