@@ -42,7 +42,7 @@ __all__ = ["DeviceGrid", "film_image", "film_bands", "artwork_dark", "layer_edge
 LAND_BAND_MM = FIELD_GAP_MM / 2
 #: rows rendered at a time (memory: a band of 256 rows of an A4 sheet at 2400 dpi is 5 Mpx)
 BAND_ROWS = 256
-DPI_RANGE = (72, 9600)
+DPI_RANGE = (72, 4800)
 
 
 @dataclass(frozen=True)

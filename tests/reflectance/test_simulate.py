@@ -165,3 +165,28 @@ def test_cli_simulation_report_and_pictures(tmp_path, phong_ptm):
         for k in (0, 4):
             assert {(h, k, "arc, normal view"), (h, k, "arc, view tilted 10 deg")} <= kinds
     assert all(len(r["rms_per_frame"]) == 5 for r in rep["rows"])
+
+
+def test_capture_directions_are_simulated_for_an_lp_stack(tmp_path, gen):
+    """An .lp capture: the report adds a scene lit from the capture's own light vectors."""
+    from PIL import Image
+
+    from substrate.reflectance.report import simulation_table
+
+    n, albedo = gen.sphere(40, 40)
+    dirs = gen.light_dirs(rings=(25, 50), per_ring=6)
+    lines = []
+    for i, img in enumerate(gen.lambert(n, albedo, dirs)):
+        Image.fromarray(np.rint(np.clip(img, 0, 1) * 255).astype(np.uint8)).save(
+            tmp_path / f"c{i}.png")
+        lines.append(f"c{i}.png {dirs[i][0]:.9f} {dirs[i][1]:.9f} {dirs[i][2]:.9f}")
+    (tmp_path / "cap.lp").write_text("\n".join(lines) + "\n")
+    d = preset("2.3mm").replace(size_mm=(40.0, 40.0))
+    job = prepare(d, ReflectanceOptions(source=tmp_path / "cap.lp", halftone="grayscale",
+                                        dpi=600, frames=3))
+    rows, kept = simulation_table(job)
+    cap = [r for r in rows if r["scene"] == "capture directions, normal view"]
+    assert len(cap) == 6 and all(len(r["frames"]) == len(dirs) for r in cap)
+    grey = {r["echo_iterations"]: r["rms_mean"] for r in cap if r["halftone"] == "grayscale"}
+    assert grey[4] < grey[0]
+    assert "capture directions, normal view" in kept
