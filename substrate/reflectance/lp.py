@@ -100,13 +100,7 @@ def fit_biquadratic(images: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, d
     ``images`` (K, H, W) grey, ``dirs`` (K, 3) unit light vectors; returns (H, W, 6) and the
     fit's facts (RMS residual, design matrix condition number).
     """
-    dirs = np.asarray(dirs, float)
-    a = basis(dirs[:, 0], dirs[:, 1])  # (K, 6)
-    cond = float(np.linalg.cond(a))
-    if not math.isfinite(cond) or cond > MAX_CONDITION:
-        raise ReflectanceError(f"light directions give a design matrix of condition {cond:.3g} "
-                               f"(limit {MAX_CONDITION:g}): the lights must spread over the "
-                               "hemisphere to fix six coefficients")
+    a, cond = _check_design(np.asarray(dirs, float))
     k, h, w = images.shape
     y = images.reshape(k, h * w)
     coef = np.linalg.pinv(a) @ y  # (6, H W)
@@ -116,20 +110,45 @@ def fit_biquadratic(images: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, d
     return coef.T.reshape(h, w, 6), facts
 
 
+def _check_design(dirs: np.ndarray) -> tuple[np.ndarray, float]:
+    """The design matrix (K, 6) of the light vectors and its condition number, refused when
+    the lights cannot fix six coefficients."""
+    a = basis(dirs[:, 0], dirs[:, 1])
+    cond = float(np.linalg.cond(a))
+    if not math.isfinite(cond) or cond > MAX_CONDITION:
+        raise ReflectanceError(f"light directions give a design matrix of condition {cond:.3g} "
+                               f"(limit {MAX_CONDITION:g}): the lights must spread over the "
+                               "hemisphere to fix six coefficients")
+    return a, cond
+
+
 def fit_lp(path: str | Path) -> ReflectanceMap:
-    """Read an ``.lp`` file and its images and fit the biquadratic (module doc)."""
+    """Read an ``.lp`` file and its images and fit the biquadratic (module doc).
+
+    The images are read one at a time and folded into the fit (``pinv(A) @ images``), so the
+    stack is never held; the RMS residual is taken on at most a million pixels (every
+    pixel of an image up to that size).
+    """
     entries = read_lp(path)
-    first = _grey(entries[0][0])
-    stack = np.empty((len(entries),) + first.shape, dtype=np.float64)
-    stack[0] = first
-    for i, (p, _) in enumerate(entries[1:], 1):
-        g = _grey(p)
-        if g.shape != first.shape:
-            raise ReflectanceCorrupt(f"{p}: {g.shape[1]} x {g.shape[0]} px, the first image "
-                                     f"{entries[0][0].name} is {first.shape[1]} x {first.shape[0]}")
-        stack[i] = g
     dirs = np.array([v for _, v in entries])
-    coef, facts = fit_biquadratic(stack, dirs)
-    src = {"format": "lp", "file": str(path), "width": int(first.shape[1]),
-           "height": int(first.shape[0]), **facts}
+    a, cond = _check_design(dirs)
+    pinv = np.linalg.pinv(a)  # (6, K)
+    coef = None
+    shape = None
+    for k, (p, _) in enumerate(entries):
+        g = _grey(p)
+        if shape is None:
+            shape = g.shape
+            step = max(1, math.ceil(math.sqrt(g.size / 1e6)))
+            coef = np.zeros(g.shape + (6,))
+            sub = np.empty((len(entries),) + g[::step, ::step].shape)
+        elif g.shape != shape:
+            raise ReflectanceCorrupt(f"{p}: {g.shape[1]} x {g.shape[0]} px, the first image "
+                                     f"{entries[0][0].name} is {shape[1]} x {shape[0]}")
+        coef += g[..., None] * pinv[:, k]
+        sub[k] = g[::step, ::step]
+    resid = sub - np.einsum("kj,hwj->khw", a, coef[::step, ::step])
+    src = {"format": "lp", "file": str(path), "width": int(shape[1]), "height": int(shape[0]),
+           "images": len(entries), "fit_rms": float(np.sqrt(np.mean(resid * resid))),
+           "condition_number": cond}
     return ReflectanceMap(coefficients=coef, source=src, light_dirs=dirs)
