@@ -193,10 +193,8 @@ def run(args: argparse.Namespace) -> dict:
     t1 = time.perf_counter()
     write_film_tiff(out / "again.tif", job.dev, full.tobytes(), fs.bits, "b")
     res.update(pdf_s=t1 - t0, tiff_s=time.perf_counter() - t1)
-    t0 = time.perf_counter()
     fs0 = job.compose(echo_iterations=0)
-    res["compose_without_echo_s"] = time.perf_counter() - t0
-    res["echo_reduction_s"] = res["compose_s"] - res["compose_without_echo_s"]
+    res["echo_reduction_s"] = time_echo_reduction(fs0, 4)
     res["discrete_rms"] = [fs.stats["discrete_rms_before"], fs.stats["discrete_rms_after"]]
     # simulation: 20 frames over the arc
     lights = arc_lights(design, args.frames)
@@ -239,6 +237,21 @@ def baselines(design, job, fs, fs0, full, lights, res) -> None:
     count = 300
     res["baseline_simulate_s"] = (loop_simulation(design, full, lights, count)
                                   * design.dimple_count / count)
+
+
+def time_echo_reduction(fs0, iterations: int) -> float:
+    """Seconds of Algorithm 1 alone on the first-stage films of every dimple, in the chunks
+    ``compose_film`` uses."""
+    from substrate.reflectance.compose import CHUNK_DIMPLES
+    from substrate.reflectance.halftone import reduce_echo_binary
+
+    total = 0.0
+    for a in range(0, len(fs0.values), CHUNK_DIMPLES):
+        h = (fs0.values[a:a + CHUNK_DIMPLES] >= 128).T.copy()
+        t0 = time.perf_counter()
+        reduce_echo_binary(h.copy(), h, fs0.model, iterations)
+        total += time.perf_counter() - t0
+    return total
 
 
 def report(res: dict) -> int:
