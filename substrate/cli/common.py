@@ -141,9 +141,21 @@ def add_reflectance_args(p: argparse.ArgumentParser) -> None:
                    help="simulated frames over the 90 deg arc (default 20)")
 
 
+#: the reflectance flags' defaults (argparse dest -> value): any other value needs --reflectance
+_REFLECTANCE_DEFAULTS = {"halftone": "hex27", "echo_iterations": 4, "dpi": 1200,
+                         "image_fit": "fit", "film_samples": 32, "film_um": 100.0,
+                         "gap_um": 0.0, "simulate": False, "frames": 20}
+
+
 def reflectance_options(args: argparse.Namespace):
     """The :class:`substrate.reflectance.ReflectanceOptions` of the flags, or None."""
+    from ..errors import OptionError
+
     if getattr(args, "reflectance", None) is None:
+        given = [k for k, v in _REFLECTANCE_DEFAULTS.items() if getattr(args, k, v) != v]
+        if given:
+            raise OptionError(f"--{given[0].replace('_', '-')} is a reflectance film option: "
+                              "it needs --reflectance FILE")
         return None
     from ..reflectance.options import ReflectanceOptions
 

@@ -181,3 +181,21 @@ def test_build_stage_writes_the_film_and_refuses_what_it_cannot_print(tmp_path, 
                         (dict(fit="huge"), "image-fit='huge'"), (dict(samples=1), "samples=1")):
         with pytest.raises(ReflectanceError, match=needle):
             ReflectanceOptions(source=phong_ptm[0], **bad)
+
+
+def test_build_flags_reach_the_build_options(tmp_path, phong_ptm, capsys):
+    from substrate.cli.build import options_from_args
+    from substrate.cli.main import make_parser
+
+    args = make_parser().parse_args(["build", "--preset", "2.3mm", "--reflectance",
+                                     str(phong_ptm[0]), "--halftone", "hex3", "--dpi", "600",
+                                     "--image-fit", "0.1", "--echo-iterations", "2"])
+    r = options_from_args(args).reflectance
+    assert (r.halftone, r.dpi, r.fit, r.echo_iterations) == ("hex3", 600, "0.1", 2)
+    assert options_from_args(make_parser().parse_args(["build"])).reflectance is None
+    # a film option without a film is refused in one line
+    assert main(["build", "--preset", "2.3mm", "--halftone", "hex3", "--out",
+                 str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["substrate: error: --halftone is a reflectance film option: it needs "
+                   "--reflectance FILE"] and not (tmp_path / "x").exists()
