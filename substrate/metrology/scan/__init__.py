@@ -1,31 +1,82 @@
-"""Profilometer scan readers: one line scan, x in mm and z in um, as the instrument wrote it.
+"""Profilometer scan readers: a line scan (x in mm, z in um) or an areal map, as the
+instrument wrote it.
 
 One module per format, tried in the order of :data:`READERS`; the first whose ``matches``
-says yes reads the file:
+says yes (from the file's first bytes) reads the file:
 
 * :mod:`.dektak` -- Dektak CSV (Vision64 export), its lateral grid rebuilt from the header;
 * :mod:`.text` -- numeric text tables: two columns with units from the header or the
   caller, headerless KLA P-series text, or SI metres (the Dektak OPDx ASCII export);
+* :mod:`.xyz` -- x, y, z text tables on a grid (an areal map);
 * :mod:`.surfacetopography` -- every other format SurfaceTopography reads (OPDx, x3p, SDF,
-  SUR, DATX, ...); areal maps give one row (``row``, default the middle one) along x.
+  SUR, DATX, matrix text, ...), lines and areal maps.
 
 A reader module has ``format`` (its name), ``matches(path, raw) -> bool`` and
-``read(path, raw, **options) -> Scan`` (:class:`~.base.Reader`).
+``read(path, raw, **options) -> Scan | AreaMap`` (:class:`~.base.Reader`). Files are read
+only when they are regular files under :data:`MAX_SCAN_BYTES` (a FIFO or device never
+blocks the reader).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from ...errors import ScanCorrupt, ScanError, ScanNotRecognised
-from . import dektak, surfacetopography, text
-from .base import Reader, Scan, finish
+import numpy as np
+
+from ...errors import ScanCorrupt, ScanNotRecognised
+from . import dektak, surfacetopography, text, xyz
+from .base import (
+    MAX_SCAN_BYTES,
+    AreaMap,
+    Reader,
+    Scan,
+    finish,
+    finish_map,
+    read_head,
+)
 from .units import parse_unit, unit_factor_mm
 
-__all__ = ["READERS", "Reader", "Scan", "parse_unit", "read_scan", "unit_factor_mm"]
+__all__ = [
+    "MAX_SCAN_BYTES",
+    "READERS",
+    "AreaMap",
+    "Reader",
+    "Scan",
+    "map_row",
+    "parse_unit",
+    "read_data",
+    "read_scan",
+    "unit_factor_mm",
+]
 
 #: the readers, in the order they are tried (SurfaceTopography, the most general, last)
-READERS: list[Reader] = [dektak, text, surfacetopography]  # type: ignore[list-item]
+READERS: list[Reader] = [dektak, text, xyz, surfacetopography]  # type: ignore[list-item]
+
+
+def read_data(
+    path: str | Path,
+    *,
+    x_unit: str | None = None,
+    z_unit: str | None = None,
+    row: int | None = None,
+    z_column: int = 1,
+) -> Scan | AreaMap:
+    """Read one scan file: a line scan, or an areal map (one row of it when ``row`` is
+    given). Parameters and errors as :func:`read_scan`."""
+    path = Path(path)
+    head, size = read_head(path)
+    if size <= len(head) and not head.strip():
+        raise ScanCorrupt(f"{path}: the file is empty")
+    for reader in READERS:
+        if reader.matches(path, head):
+            out = reader.read(path, head, x_unit=x_unit, z_unit=z_unit, row=row,
+                              z_column=z_column)
+            if isinstance(out, AreaMap):
+                return map_row(finish_map(out), row) if row is not None else finish_map(out)
+            return finish(out)
+    raise ScanNotRecognised(
+        f"{path}: no reader knows this file (tried {', '.join(r.format for r in READERS)})"
+    )
 
 
 def read_scan(
@@ -36,7 +87,7 @@ def read_scan(
     row: int | None = None,
     z_column: int = 1,
 ) -> Scan:
-    """Read one profilometer line scan.
+    """Read one profilometer line scan (of an areal map: row ``row``, default the middle).
 
     Parameters
     ----------
@@ -55,19 +106,29 @@ def read_scan(
         The file is empty, or in a known format but truncated, damaged or without a usable
         profile (too few points, units that disagree, ...).
     ScanError
-        The file cannot be read at all (missing, a folder, no permission).
+        The file cannot be read at all (missing, a folder, a device, no permission, over
+        the size cap).
     """
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise ScanError(f"{path}: cannot read scan ({e.strerror})") from None
-    if not raw.strip():
-        raise ScanCorrupt(f"{path}: the file is empty")
-    for reader in READERS:
-        if reader.matches(path, raw):
-            scan = reader.read(path, raw, x_unit=x_unit, z_unit=z_unit, row=row, z_column=z_column)
-            return finish(scan)
-    raise ScanNotRecognised(
-        f"{path}: no reader knows this file (tried {', '.join(r.format for r in READERS)})"
+    out = read_data(path, x_unit=x_unit, z_unit=z_unit, row=row, z_column=z_column)
+    return map_row(out, None) if isinstance(out, AreaMap) else out
+
+
+def map_row(m: AreaMap, row: int | None) -> Scan:
+    """Row ``row`` of an areal map (default the middle one), along x, as a line scan."""
+    nx, ny = m.shape
+    r = ny // 2 if row is None else int(row)
+    if not 0 <= r < ny:
+        raise ScanCorrupt(f"{m.source}: row={row} must be in 0..{ny - 1} of the {nx} x {ny} map")
+    s = Scan(
+        x_mm=m.x_mm(),
+        z_um=np.asarray(m.z_um[:, r], float),
+        format=m.format,
+        source=m.source,
+        tip_radius_um=m.meta.get("tip_radius_um"),
+        notes=[*m.notes, f"areal map {nx} x {ny}: row {r} along x (choose another with --row)"],
+        meta={"areal_shape": [nx, ny], "row": r, "pixel_size_mm": [m.dx_mm, m.dy_mm]},
+        start_mm=(m.x0_mm, m.y0_mm + r * m.dy_mm) if m.meta.get("origin") else None,
+        direction=(1.0, 0.0) if m.meta.get("origin") else None,
     )
+    return finish(s)
+

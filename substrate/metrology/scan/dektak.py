@@ -9,14 +9,16 @@ break).
 
 from __future__ import annotations
 
+import io
 import re
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ...errors import ScanCorrupt
-from .base import Scan
+from .base import HEAD_BYTES, Scan, read_bytes
 from .surfacetopography import tip_radius_um, topography
 from .units import parse_unit, unit_factor_mm
 
@@ -40,6 +42,7 @@ def matches(path: Path, raw: bytes) -> bool:
 
 def read(path: Path, raw: bytes, **_: Any) -> Scan:
     """Heights via SurfaceTopography, x rebuilt from Length/points (no options apply)."""
+    raw = read_bytes(path) if len(raw) >= HEAD_BYTES else raw
     if not raw.endswith((b"\n", b"\r")):
         tail = raw.rstrip().rsplit(b"\n", 1)[-1].decode("latin-1").strip()
         raise ScanCorrupt(f"{path}: the last line {tail!r} is incomplete: the file is truncated")
@@ -51,12 +54,12 @@ def read(path: Path, raw: bytes, **_: Any) -> Scan:
     n = len(z_um)
     # the lateral column as written, for its rounding and as a check of the grid
     text = raw.decode("latin-1").replace("\r", "\n")
-    col_txt = _lateral_column(text)[:n]
+    col_txt, col_all = _lateral_column(text)
     col_unit = parse_unit(_column_unit(text)) or parse_unit(t.unit)
-    if len(col_txt) != n:
+    if col_all is None or len(col_all) < n:
         raise ScanCorrupt(f"{path}: cannot find the lateral column of the Dektak scan data")
     f_col = unit_factor_mm(col_unit or "um")
-    col_mm = np.array([float(v) for v in col_txt]) * f_col
+    col_mm = col_all[:n] * f_col
     quantum_mm = 10.0 ** -max(_decimals(v) for v in col_txt[: min(n, 200)]) * f_col
     x_mm, step_mm, note = _grid(path, meta, col_mm, quantum_mm)
     _check_grid(path, col_mm, col_txt, x_mm, step_mm, quantum_mm)
@@ -68,6 +71,8 @@ def read(path: Path, raw: bytes, **_: Any) -> Scan:
         tip_radius_um=tip_radius_um(t.info),
         notes=[note],
         meta={"raw_metadata": meta},
+        start_mm=_location_mm(meta.get("Location")),
+        direction=(1.0, 0.0) if _location_mm(meta.get("Location")) else None,
     )
 
 
@@ -128,12 +133,37 @@ def _check_grid(
         )
 
 
-def _lateral_column(text: str) -> list[str]:
-    """The first field of every line after the ``Scan Data`` block's column names."""
+def _lateral_column(text: str) -> tuple[list[str], np.ndarray | None]:
+    """(the first lines' lateral fields as written, the whole lateral column) after the
+    ``Scan Data`` block's column names (``text`` with line breaks made ``\\n``)."""
     m = _SCAN_DATA.search(text)
     if not m:
-        return []
-    return [ln.split(",")[0] for ln in text[m.end() :].split("\n") if ln.strip()]
+        return [], None
+    block = text[m.end() :]
+    first = [ln.split(",")[0] for ln in block[:20000].split("\n") if ln.strip()]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            col = np.loadtxt(io.StringIO(block), delimiter=",", usecols=(0,), ndmin=1)
+    except ValueError:
+        return first, None
+    return first, col
+
+
+def _location_mm(v: Any) -> tuple[float, float] | None:
+    """The stage position of the scan's start (``Location,0.0 um, 0.0 um``), mm."""
+    if v is None:
+        return None
+    parts = [p.strip() for p in str(v).split(",")]
+    if len(parts) != 2:
+        return None
+    got = [_num_with_unit(p) for p in parts]
+    if any(g is None for g in got):
+        return None
+    try:
+        return tuple(g[0] * unit_factor_mm(g[1] or "um") for g in got)  # type: ignore[return-value,index]
+    except ScanCorrupt:
+        return None
 
 
 def _column_unit(text: str) -> str | None:

@@ -1,5 +1,5 @@
 """Every other format, areal ones included, read by SurfaceTopography (OPDx, x3p, SDF, SUR,
-DATX, ...; ``SurfaceTopography.open_topography``). Areal maps give one row along x.
+DATX, matrix text, ...; ``SurfaceTopography.open_topography``): lines and areal maps.
 
 SurfaceTopography finds the format by trying its readers in turn, each skipped when the
 file's first bytes rule its format out (``can_read`` gives ``MagicMatch.NO``); when none
@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import ScanCorrupt, ScanNotRecognised
-from .base import Scan
+from .base import AreaMap, Scan
 from .units import unit_factor_mm
 
 __all__ = ["format", "matches", "read", "tip_radius_um", "topography"]
@@ -89,16 +89,32 @@ def _check_zip(path: Path) -> None:
         )
 
 
+def _origin_mm(t: Any) -> tuple[float, float] | None:
+    """The map's first point in the instrument's coordinates (x3p axis offsets, metres)."""
+    try:
+        axes = t.info["raw_metadata"]["Record1"]["Axes"]
+        return float(axes["CX"]["Offset"]) * 1e3, float(axes["CY"]["Offset"]) * 1e3
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def _heights(t: Any) -> np.ndarray:
+    """Heights as floats, NaN where undefined (no copy when all are defined)."""
+    h = t.heights()
+    if isinstance(h, np.ma.MaskedArray):
+        return np.ma.filled(h.astype(float, copy=False), np.nan)
+    return np.asarray(h, float)
+
+
 def read(
     path: Path,
     raw: bytes,
     *,
     x_unit: str | None = None,
     z_unit: str | None = None,
-    row: int | None = None,
     **_: Any,
-) -> Scan:
-    """The line scan, or row ``row`` (default the middle one) of an areal map."""
+) -> Scan | AreaMap:
+    """The line scan, or the areal map."""
     if raw.startswith(b"PK\x03\x04"):
         _check_zip(path)
     fmt, t = topography(path, raw)
@@ -107,33 +123,23 @@ def read(
         raise ScanCorrupt(f"{path}: the file gives no length unit; pass --x-unit and --z-unit")
     fx = unit_factor_mm(unit)
     fz = fx if z_unit is None else unit_factor_mm(z_unit)
-    notes: list[str] = []
-    meta: dict[str, Any] = {}
     if t.dim == 1:
-        x, h = t.positions_and_heights()
-        x = np.asarray(x, float)
-        h = np.ma.filled(np.ma.asarray(h, float), np.nan)
-    elif t.dim == 2:
-        hh = np.ma.filled(np.ma.asarray(t.heights(), float), np.nan)
-        nx, ny = hh.shape
-        r = ny // 2 if row is None else int(row)
-        if not 0 <= r < ny:
-            raise ScanCorrupt(
-                f"{path}: row={row} must be in 0..{ny - 1} of the {nx} x {ny} map"
-            )
-        dx = float(t.physical_sizes[0]) / nx
-        x = np.arange(nx) * dx
-        h = hh[:, r]
-        notes.append(f"areal map {nx} x {ny}: row {r} along x (choose another with --row)")
-        meta.update(areal_shape=[nx, ny], row=r, pixel_size_mm=[s * fx for s in t.pixel_size])
-    else:
+        pos = t.positions_and_heights()
+        x, h = np.asarray(pos[0], float), np.ma.filled(np.ma.asarray(pos[-1], float), np.nan)
+        return Scan(x_mm=x * fx, z_um=h * (fz * 1e3), format=fmt, source=str(path),
+                    tip_radius_um=tip_radius_um(t.info))
+    if t.dim != 2:
         raise ScanCorrupt(f"{path}: {t.dim}-D data is not a profile")
-    return Scan(
-        x_mm=x * fx,
-        z_um=h * (fz * 1e3),
-        format=fmt,
-        source=str(path),
-        tip_radius_um=tip_radius_um(t.info),
-        notes=notes,
-        meta=meta,
+    nx, ny = t.nb_grid_pts
+    z = _heights(t)
+    if z.flags.writeable and z.dtype == np.float64:
+        z *= fz * 1e3
+    else:
+        z = z * (fz * 1e3)
+    origin = _origin_mm(t)
+    dx, dy = (float(s) * fx / n for s, n in zip(t.physical_sizes, (nx, ny), strict=True))
+    return AreaMap(
+        z_um=z, dx_mm=dx, dy_mm=dy, format=fmt, source=str(path),
+        x0_mm=origin[0] if origin else 0.0, y0_mm=origin[1] if origin else 0.0,
+        meta={"origin": origin is not None, "tip_radius_um": tip_radius_um(t.info)},
     )

@@ -12,9 +12,10 @@ Other text (a height matrix, an x, y, z map) is not a table here: SurfaceTopogra
 
 from __future__ import annotations
 
-import functools
+import io
 import math
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,10 +23,11 @@ from typing import Any
 import numpy as np
 
 from ...errors import ScanCorrupt, ScanNotRecognised
-from .base import Scan
+from .base import HEAD_BYTES, Scan, read_bytes
 from .units import parse_unit, unit_factor_mm
 
-__all__ = ["format", "matches", "read"]
+__all__ = ["Parsed", "Table", "complete_table", "format", "is_grid", "matches", "parse_table",
+           "read"]
 
 format = "text"
 
@@ -36,8 +38,15 @@ SI_MAX_SPAN, SI_MAX_Z = 0.1, 1e-3
 
 
 def matches(path: Path, raw: bytes) -> bool:
-    """Whether the file is text holding a table of 2 numeric columns (3 when named)."""
-    return _parse_raw(raw) is not None
+    """Whether the file's first bytes are text holding a table of 2 numeric columns (3 when
+    named, and not an x, y, z grid)."""
+    text = _decode_text(raw)
+    if text is None:
+        return False
+    if len(raw) >= HEAD_BYTES:  # the head of a longer file: its last line may be cut
+        text = text[: max(text.rfind("\n"), 0)]
+    t = _parse(text)
+    return t is not None and not is_grid(t)
 
 
 def read(
@@ -50,15 +59,16 @@ def read(
     **_: Any,
 ) -> Scan:
     """The table's x and z columns; ``x_unit``, ``z_unit`` when the header gives none."""
-    parsed = _parse_raw(raw)
+    parsed = parse_table(path, raw)
     if parsed is None:
         raise ScanNotRecognised(f"{path}: not a table of numeric columns")
-    return _scan_from_table(path, _complete_table(parsed, path), x_unit, z_unit, z_column)
+    return _scan_from_table(path, complete_table(parsed, path), x_unit, z_unit, z_column)
 
 
-@functools.lru_cache(maxsize=1)
-def _parse_raw(raw: bytes) -> _Parsed | None:
-    """The file parsed as a table, or None; kept for the ``read`` after ``matches``."""
+def parse_table(path: Path, raw: bytes) -> Parsed | None:
+    """The whole file (``raw`` its first bytes) parsed as a table, or None."""
+    if len(raw) >= HEAD_BYTES:
+        raw = read_bytes(path)
     text = _decode_text(raw)
     return _parse(text) if text is not None else None
 
@@ -85,10 +95,17 @@ def _decode_text(raw: bytes) -> str | None:
 
 _NUM = r"[-+]?(?:\d+(?:[.,]\d*)?|[.,]\d+)(?:[eE][-+]?\d+)?"
 _BLANK_DECIMAL_COMMA = re.compile(rf"^\s*{_NUM}(?:\s+{_NUM})+\s*$")
+_LINE_BREAK = re.compile(r"\r\n|\r|\n")
+#: header lines looked at before the first data line; more and the file is no table
+_MAX_HEADER_LINES = 200
+#: the last data lines kept to check how the file ends
+_TAIL_LINES = 200
 
 
 @dataclass
-class _Table:
+class Table:
+    """A complete numeric table: its columns and what its header said."""
+
     columns: list[np.ndarray]
     header: list[str]  # non-numeric lines before the data (comments included)
     names: list[str]  # column names from the last header line, if it splits like the data
@@ -98,19 +115,19 @@ class _Table:
 
 
 @dataclass(frozen=True)
-class _Parsed:
+class Parsed:
     """A text file read as a numeric table, before it is checked for being complete."""
 
-    lines: list[str]  # the file's lines, trailing blank ones left out
+    last_line: str  # the file's last non-blank line
     ends_with_newline: bool
     header: list[str]
-    data: list[list[float]]
-    data_lines: list[str]
+    data: np.ndarray  # (rows, ncol), NaN where a row has fewer fields
+    tail_lines: list[str]  # the last data lines, as written
     conv: tuple[str | None, bool]  # separator, decimal comma
     decimal_comma: bool  # on any line
-    footer_from: int | None  # first non-numeric line after the data started
-    interrupted: int | None  # ... when data lines follow it
-    widths: list[int]
+    footer_is_last: bool  # the only non-numeric line after the data is the last line
+    interrupted: str | None  # a non-numeric line that data lines follow, with its number
+    widths: np.ndarray  # fields per data row
     ncol: int
     names: list[str]
 
@@ -162,93 +179,154 @@ def _numeric_fields(line: str, sep: str | None, dc: bool) -> list[float] | None:
     return vals  # type: ignore[return-value]
 
 
-def _parse(text: str) -> _Parsed | None:
-    """Parse a text file of 2 (or 3, when named) numeric columns; None if it is not one."""
-    lines = re.split(r"\r\n|\r|\n", text)
-    ends_with_newline = text.endswith(("\n", "\r"))
-    while lines and not lines[-1].strip():
-        lines.pop()
+def _header_and_start(text: str) -> tuple[list[str], int, tuple[str | None, bool]] | None:
+    """(header lines, offset of the first data line, its convention), or None."""
     header: list[str] = []
+    pos = 0
+    for m in _LINE_BREAK.finditer(text + "\n"):
+        ln, start, pos = text[pos : m.start()], pos, m.end()
+        s = ln.strip()
+        if not s:
+            continue
+        if s.startswith(("#", "//", "%", ";")):
+            header.append(s)
+        else:
+            c = _convention(s)
+            if _numeric_fields(s, *c) is not None:
+                return header, start, c
+            header.append(s)
+        if len(header) > _MAX_HEADER_LINES:
+            return None
+    return None
+
+
+def _fast_block(block: str, conv: tuple[str | None, bool], ncol: int) -> np.ndarray | None:
+    """The data block parsed in one pass by numpy, or None if it is not a clean table (a
+    footer, an interruption, a ragged row: the line-by-line parser then says which)."""
+    sep, dc = conv
+    if dc or (sep != "," and "," in block[:4096]):
+        block = block.replace(",", ".")
+    first = block[: block.find("\n") if "\n" in block else len(block)]
+    trailing = sep is not None and first.rstrip().endswith(sep)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            arr = np.loadtxt(
+                io.StringIO(block),
+                delimiter=sep,
+                comments="#",
+                ndmin=2,
+                usecols=range(ncol) if trailing else None,
+            )
+    except (ValueError, IndexError):
+        return None
+    return arr if arr.shape[1] == ncol and len(arr) else None
+
+
+def _parse(text: str) -> Parsed | None:
+    """Parse a text file of 2 (or 3, when named) numeric columns; None if it is not one."""
+    found = _header_and_start(text)
+    if found is None:
+        return None
+    header, start, conv = found
+    first = text[start : start + 4096].splitlines()[0]
+    ncol0 = len(_split(first, conv[0], conv[1]))
+    names = _column_names(header, conv, ncol0)
+    if ncol0 > 3 or (ncol0 == 3 and not names):
+        return None  # a height matrix or an x, y, z map
+    block = text[start:].rstrip()
+    ends_with_newline = text.endswith(("\n", "\r"))
+    tail = _LINE_BREAK.split(block[-(1 << 16) :])[-_TAIL_LINES:]
+    arr = _fast_block(block, conv, ncol0)
+    if arr is not None:
+        dc_any = conv[1] or (conv[0] != "," and "," in block)
+        return Parsed(
+            tail[-1], ends_with_newline, header, arr, tail, conv, dc_any, False, None,
+            np.full(len(arr), ncol0), ncol0, names,
+        )
+    before = len(_LINE_BREAK.findall(text[:start]))
+    return _parse_lines(header, block, conv, ends_with_newline, names, before)
+
+
+def _parse_lines(
+    header: list[str],
+    block: str,
+    conv: tuple[str | None, bool],
+    ends_with_newline: bool,
+    names: list[str],
+    lines_before: int,
+) -> Parsed | None:
+    """The data block line by line: footers, interruptions, ragged rows, NaN tokens
+    (``lines_before``: the file's lines before the block, for messages)."""
+    lines = _LINE_BREAK.split(block)
     data: list[list[float]] = []
     data_lines: list[str] = []
-    conv: tuple[str | None, bool] | None = None
     footer_from: int | None = None
     interrupted: int | None = None
     dc_any = False
     for k, ln in enumerate(lines):
         s = ln.strip()
-        if not s:
+        if not s or s.startswith("#"):
             continue
-        if s.startswith(("#", "//", "%", ";")) and conv is None:
-            header.append(s)
-            continue
-        if s.startswith("#"):
-            continue
-        c = _convention(s) if conv is None else (conv[0], _decimal_comma(s, conv[0]))
+        c = (conv[0], _decimal_comma(s, conv[0]))
         vals = _numeric_fields(s, *c)
         if vals is None:
-            if conv is None:
-                header.append(s)
-                if len(header) > 200:
-                    return None
-                continue
             footer_from = footer_from if footer_from is not None else k
             continue
         if footer_from is not None and interrupted is None:
             interrupted = footer_from
-        if conv is None:
-            conv = c
-        dc_any = dc_any or c[1]
+        dc_any = dc_any or c[1] or conv[1]
         data.append(vals)
-        data_lines.append(ln.rstrip("\n"))
-    if conv is None or not data:
-        return None
-    widths = [len(v) for v in data]
-    ncol = max(set(widths), key=widths.count)
-    names = _column_names(header, conv, ncol)
+        data_lines.append(ln)
+    widths = np.array([len(v) for v in data])
+    ncol = int(np.bincount(widths).argmax())
     if ncol > 3 or (ncol == 3 and not names):
-        return None  # a height matrix or an x, y, z map: SurfaceTopography's job
-    if len(data) < 3:
         return None
-    return _Parsed(
-        lines, ends_with_newline, header, data, data_lines, conv, dc_any, footer_from,
-        interrupted, widths, ncol, names,
+    arr = np.full((len(data), ncol), np.nan)
+    for i, row in enumerate(data):
+        arr[i, : min(ncol, len(row))] = row[:ncol]
+    where = None
+    if interrupted is not None:
+        where = f"line {lines_before + interrupted + 1} ({lines[interrupted].strip()[:40]!r})"
+    return Parsed(
+        lines[-1], ends_with_newline, header, arr, data_lines[-_TAIL_LINES:], conv, dc_any,
+        footer_from == len(lines) - 1, where, widths, ncol, names,
     )
 
 
-def _complete_table(t: _Parsed, path: Path) -> _Table:
+def is_grid(t: Parsed) -> bool:
+    """Whether a 3-column table is an x, y, z map: x or y repeats (a grid), not a line."""
+    if t.ncol != 3 or len(t.data) < 4:
+        return False
+    return any(len(np.unique(t.data[:, j])) <= 0.5 * len(t.data) for j in (0, 1))
+
+
+def complete_table(t: Parsed, path: Path) -> Table:
     """The columns, once the table is known complete: not truncated, not interrupted."""
-    lines, ncol, widths = t.lines, t.ncol, t.widths
-    tail = lines[-1].strip()
-    if (
-        t.footer_from == len(lines) - 1
-        and not t.ends_with_newline
-        and re.match(r"[-+]?\.?\d", tail)
-    ):
+    ncol, widths = t.ncol, t.widths
+    tail = t.last_line.strip()
+    if t.footer_is_last and not t.ends_with_newline and re.match(r"[-+]?\.?\d", tail):
         raise ScanCorrupt(
-            f"{path}: the last line {tail!r} is incomplete: the file is truncated"
+            f"{path}: the last line {tail[:40]!r} is incomplete: the file is truncated"
         )
     if t.interrupted is not None:
-        raise ScanCorrupt(
-            f"{path}: line {t.interrupted + 1} ({lines[t.interrupted].strip()[:40]!r}) "
-            "interrupts the data"
-        )
+        raise ScanCorrupt(f"{path}: {t.interrupted} interrupts the data")
     # a truncated last line: fewer fields, or a number cut short where the column is
     # written in one fixed format (e.g. 1.2345678e-05)
-    if not t.ends_with_newline and (widths[-1] < ncol or _cut_short(t.data_lines, t.conv)):
+    if not t.ends_with_newline and (widths[-1] < ncol or _cut_short(t.tail_lines, t.conv)):
         raise ScanCorrupt(
-            f"{path}: the last line {t.data_lines[-1].strip()!r} is incomplete: "
+            f"{path}: the last line {t.tail_lines[-1].strip()[:40]!r} is incomplete: "
             "the file is truncated"
         )
-    bad = [i for i, w in enumerate(widths) if w != ncol]
-    if bad:
-        i = bad[0]
+    bad = np.nonzero(widths != ncol)[0]
+    if len(bad):
+        i = int(bad[0])
         raise ScanCorrupt(
             f"{path}: data line {i + 1} has {widths[i]} columns, the others {ncol}"
             + ("; the file is truncated" if i == len(widths) - 1 else "")
         )
-    cols = [np.array([row[j] for row in t.data], float) for j in range(ncol)]
-    return _Table(cols, t.header, list(t.names), t.conv[0] or " ", t.decimal_comma, len(t.data))
+    cols = [np.ascontiguousarray(t.data[:, j]) for j in range(ncol)]
+    return Table(cols, t.header, list(t.names), t.conv[0] or " ", t.decimal_comma, len(t.data))
 
 
 def _number_style(field: str) -> tuple[str, int]:
@@ -317,7 +395,7 @@ def _units_from_comments(header: list[str]) -> tuple[str | None, str | None]:
 
 
 def _scan_from_table(
-    path: Path, tab: _Table, x_unit: str | None, z_unit: str | None, z_column: int
+    path: Path, tab: Table, x_unit: str | None, z_unit: str | None, z_column: int
 ) -> Scan:
     ncol = len(tab.columns)
     if not 1 <= z_column < ncol:
@@ -358,7 +436,7 @@ def _scan_from_table(
     )
 
 
-def _header_units(tab: _Table, z_column: int) -> tuple[str | None, str | None]:
+def _header_units(tab: Table, z_column: int) -> tuple[str | None, str | None]:
     """Units of x and z from the column names, else from ``# x unit: mm`` comments."""
     hx = hz = None
     if len(tab.names) == len(tab.columns):
