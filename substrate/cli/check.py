@@ -1,7 +1,8 @@
-"""``substrate check``: a measured scan against its design, dimple by dimple.
+"""``substrate check``: measured scans against their design, dimple by dimple.
 
-Exit codes: 0 every dimple checked passes, 1 any fails, 2 the scan or design cannot be read
-or the scan crosses no whole dimple (nothing to check).
+Exit codes: 0 every dimple checked is proven in tolerance, 1 any is proven out, 3 none is
+proven out but some are not proven in (inconclusive), 2 a scan or the design cannot be read,
+or nothing could be checked.
 """
 
 from __future__ import annotations
@@ -13,104 +14,162 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..metrology.check import CheckResult, check_scan, write_report
-from ..metrology.scan import read_scan
+from ..errors import OptionError
+from ..io import check_output_target
+from ..metrology.check import CheckOptions, CheckResult
+from ..metrology.check.params import DEFAULTS
 from ..model.design import Design, Tolerances, load_design
-from .common import manifest_path
+from .common import EXIT_FAIL, EXIT_INCONCLUSIVE, EXIT_INVALID, EXIT_OK, manifest_path, progress
 
 #: command-line tolerance overrides -> Tolerances fields
 TOL_OPTIONS = {
     "tol_radius_pct": ("radius_pct", "PCT", "sphere radius, +/- percent"),
     "tol_sag_um": ("sag_um", "UM", "sag, +/- um"),
-    "tol_pitch_um": ("pitch_um", "UM", "pitch between neighbours, +/- um"),
+    "tol_pitch_um": ("pitch_um", "UM", "pitch and position on the lattice, +/- um"),
     "tol_form_rms_um": ("form_rms_um", "UM", "form residual RMS, at most (um)"),
     "tol_lighting_deg": ("lighting_deg", "DEG", "lighting-direction error, at most (deg)"),
+}
+
+#: the operator's and the instrument's inputs to the uncertainty -> CheckOptions fields
+U_OPTIONS = {
+    "apex_tol_um": ("UM", "how far a line scan may lie from the apexes it crosses (or from "
+                    f"where --line states it), default {DEFAULTS.apex_tol_um:g}"),
+    "tip_u_um": ("UM", "standard uncertainty of the tip radius (default 10 %% of it)"),
+    "lateral_u_pct": ("PCT", "standard uncertainty of the lateral scale, default "
+                      f"{DEFAULTS.lateral_u_pct:g} %%"),
+    "stage_u_um": ("UM", "standard uncertainty of stated line positions (stage), default "
+                   f"{DEFAULTS.stage_u_um:g}"),
 }
 
 
 def register(sub: Any) -> None:
     p = sub.add_parser(
-        "check", help="check a profilometer scan against the design, dimple by dimple"
+        "check", help="check profilometer scans or areal maps against the design, dimple by dimple"
     )
-    p.add_argument("scan", type=Path, metavar="SCAN", help="the instrument's file, as exported")
-    p.add_argument(
-        "--design",
-        type=Path,
-        required=True,
-        metavar="PATH",
-        help="a build's manifest.json (or its folder), or a design file",
-    )
-    p.add_argument(
-        "--polarity",
-        choices=("auto", "master", "substrate"),
-        default="auto",
-        help="caps standing up (master) or dimples cut in (substrate); default: from the scan",
-    )
-    p.add_argument(
-        "--tip-radius-um",
-        type=float,
-        metavar="UM",
-        help="stylus tip radius (default: the file's, if it gives one)",
-    )
+    p.add_argument("scan", type=Path, nargs="+", metavar="SCAN",
+                   help="the instrument's files, as exported (several scans of one part)")
+    p.add_argument("--design", type=Path, required=True, metavar="PATH",
+                   help="a build's manifest.json (or its folder), or a design file")
+    p.add_argument("--polarity", choices=("auto", "master", "substrate"), default="auto",
+                   help="caps standing up (master) or dimples cut in (substrate); "
+                        "default: from the scan")
+    p.add_argument("--tip-radius-um", type=float, metavar="UM",
+                   help="stylus tip radius (default: the file's, if it gives one)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--report", type=Path, metavar="FILE.png", help="write a PNG report")
-    p.add_argument(
-        "--x-unit", metavar="UNIT", help="unit of a text file's x column (m, mm, um, nm)"
-    )
+    p.add_argument("--csv", type=Path, metavar="FILE.csv", help="write a per-dimple CSV")
+    p.add_argument("--x-unit", metavar="UNIT",
+                   help="unit of a text file's x column (m, mm, um, nm)")
     p.add_argument("--z-unit", metavar="UNIT", help="unit of a text file's z column")
-    p.add_argument(
-        "--row", type=int, metavar="N", help="row of an areal map to check (default middle)"
-    )
-    p.add_argument(
-        "--z-column",
-        type=int,
-        default=1,
-        metavar="K",
-        help="column of a text file holding z (default 1, the second)",
-    )
+    p.add_argument("--row", type=int, metavar="N",
+                   help="check only this row of an areal map, as a line")
+    p.add_argument("--z-column", type=int, default=1, metavar="K",
+                   help="column of a text file holding z (default 1, the second)")
+    p.add_argument("--line", type=float, nargs=4, action="append", metavar=("X0", "Y0", "X1", "Y1"),
+                   help="where a line scan ran, in part coordinates (mm): its first point at "
+                        "(X0, Y0), towards (X1, Y1); once per SCAN, in order")
+    p.add_argument("--origin", type=float, nargs=2, metavar=("X0", "Y0"),
+                   help="part position (mm) of an areal map's first point")
+    p.add_argument("--map-frame", choices=("part", "master"), default="part",
+                   help="an areal map's x, y: part coordinates (default), or the master's "
+                        "mirrored file frame")
+    for dest, (meta, text) in U_OPTIONS.items():
+        p.add_argument("--" + dest.replace("_", "-"), dest=dest, type=float, metavar=meta,
+                       help=text)
     for dest, (_, meta, text) in TOL_OPTIONS.items():
-        p.add_argument(
-            "--" + dest.replace("_", "-"),
-            dest=dest,
-            type=float,
-            metavar=meta,
-            help=f"tolerance: {text} (default: the design's)",
-        )
+        p.add_argument("--" + dest.replace("_", "-"), dest=dest, type=float, metavar=meta,
+                       help=f"tolerance: {text} (default: the design's)")
     p.set_defaults(func=run)
 
 
 def _tolerances(design: Design, args: argparse.Namespace) -> Tolerances:
-    changes = {
-        f: getattr(args, dest)
-        for dest, (f, _, _) in TOL_OPTIONS.items()
-        if getattr(args, dest) is not None
-    }
+    changes = {f: getattr(args, dest) for dest, (f, _, _) in TOL_OPTIONS.items()
+               if getattr(args, dest) is not None}
     return dataclasses.replace(design.tolerances, **changes) if changes else design.tolerances
 
 
+def _options(args: argparse.Namespace) -> CheckOptions:
+    given = {k: getattr(args, k) for k in U_OPTIONS if getattr(args, k) is not None}
+    return dataclasses.replace(DEFAULTS, **given)
+
+
+def _outputs(args: argparse.Namespace) -> None:
+    """Refuse output places before any work: a folder, device or FIFO, or a scan itself."""
+    scans = {p.resolve() for p in args.scan}
+    for flag in ("report", "csv"):
+        out = getattr(args, flag)
+        if out is None:
+            continue
+        check_output_target(out)
+        if out.resolve() in scans:
+            raise OptionError(f"--{flag} {out} is one of the scans; it would be overwritten")
+    if args.line is not None and len(args.line) != len(args.scan):
+        raise OptionError(f"--line is given {len(args.line)} times for {len(args.scan)} "
+                          "scans: once per SCAN, in order")
+
+
 def run(args: argparse.Namespace) -> int:
+    from ..metrology.check.run import check_files
+
     design = load_design(manifest_path(args.design))
     tol = _tolerances(design, args)
-    scan = read_scan(
-        args.scan, x_unit=args.x_unit, z_unit=args.z_unit, row=args.row, z_column=args.z_column
+    opts = _options(args)
+    _outputs(args)
+    results = check_files(
+        args.scan, design, tol=tol, opts=opts, polarity=args.polarity,
+        tip_radius_um=args.tip_radius_um, lines=args.line, origin=args.origin,
+        map_frame=args.map_frame, progress=progress,
+        read_options={"x_unit": args.x_unit, "z_unit": args.z_unit, "row": args.row,
+                      "z_column": args.z_column},
     )
-    result = check_scan(
-        scan, design, polarity=args.polarity, tip_radius_um=args.tip_radius_um, tolerances=tol
-    )
-    if args.report:
-        write_report(result, args.report)
     if args.json:
-        print(json.dumps(result.to_json(), indent=2))
+        out = results[0].to_json() if len(results) == 1 else {
+            "verdict": _worst(results), "results": [r.to_json() for r in results]}
+        print(json.dumps(out, indent=2))
     else:
-        _print_table(result)
-    if args.report:
-        print(f"report: {args.report}", file=sys.stderr)
-    if result.checked_nothing:
-        print(
-            f"substrate: error: {args.scan}: {result.reasons[0]}; nothing to check",
-            file=sys.stderr,
-        )
-    return result.exit_code
+        for r in results:
+            _print_table(r)
+    code = _exit(results)
+    for r in results:
+        if r.checked_nothing:
+            print(f"substrate: error: {r.scan.get('source') or r.scan.get('files')}: "
+                  f"{r.reasons[0] if r.reasons else 'nothing checked'}; nothing to check",
+                  file=sys.stderr)
+    return _write_outputs(args, results, code)
+
+
+def _write_outputs(args: argparse.Namespace, results: list[CheckResult], code: int) -> int:
+    """The report and CSV asked for; a failure to write them is one line and exit 2 (the
+    verdict has been printed)."""
+    from ..errors import OutputError
+    from ..metrology.check.run import write_csv, write_reports
+
+    try:
+        if args.report:
+            write_reports(results, args.report)
+            print(f"report: {args.report}", file=sys.stderr)
+        if args.csv:
+            write_csv(results, args.csv)
+            print(f"csv: {args.csv}", file=sys.stderr)
+    except (OutputError, OSError) as e:
+        print(f"substrate: error: {e}; the verdict above stands", file=sys.stderr)
+        return EXIT_INVALID
+    return code
+
+
+def _worst(results: list[CheckResult]) -> str:
+    checked = [r.verdict for r in results if not r.checked_nothing]
+    for v in ("fail", "inconclusive"):
+        if v in checked:
+            return v
+    return "pass" if checked else "fail"
+
+
+def _exit(results: list[CheckResult]) -> int:
+    if all(r.checked_nothing for r in results):
+        return EXIT_INVALID
+    return {"pass": EXIT_OK, "fail": EXIT_FAIL, "inconclusive": EXIT_INCONCLUSIVE}[
+        _worst(results)]
 
 
 def _f(v: Any, fmt: str) -> str:
@@ -120,42 +179,53 @@ def _f(v: Any, fmt: str) -> str:
     return format(v, fmt)
 
 
+def _q(d: Any, name: str, fmt: str, ufmt: str) -> str:
+    m = d.quantities.get(name)
+    if m is None:
+        return "-".rjust(len(format(0.0, fmt)) + len(format(0.0, ufmt)) + 1)
+    return f"{format(m.value, fmt)}±{format(m.U, ufmt)}"
+
+
+def _print_head(result: CheckResult) -> None:
+    s, d0 = result.scan, result.design
+    for one in s.get("scans", [s]):
+        line = f"scan    {one['source']}: {one['format']}, {one['points']} points"
+        if "length_mm" in one:
+            line += (f" over {one['length_mm']:.4f} mm, tip {_f(one.get('tip_radius_um'), 'g')}"
+                     f" um ({one.get('tip_radius_source')})")
+        print(line)
+    print(f"design  {d0.name}: R {d0.cap.radius_mm:.4f} mm, sag {d0.cap.sag_mm * 1e3:.2f} um, "
+          f"pitch {d0.pitch_mm:g} mm; polarity {result.polarity} ({result.polarity_source})")
+    lev = result.leveling
+    if lev.get("method") not in (None, "none"):
+        print(f"level   {lev['method']}: tilt {_f(lev.get('tilt_um_per_mm'), '.4g')} um/mm, "
+              f"land RMS {_f(lev.get('land_rms_um'), '.3f')} um")
+    u = result.uncertainty
+    print(f"rule    pass: value +- U inside the tolerance, fail: value -+ U outside (k = "
+          f"{u.get('k', 2):g}); apex tolerance {_f(u.get('apex_tol_um'), 'g')} um")
+
+
 def _print_table(result: CheckResult) -> None:
-    s, lev = result.scan, result.leveling
-    d0 = result.design
-    print(
-        f"scan    {s['source']}: {s['format']}, {s['points']} points over {s['length_mm']:.4f} mm, "
-        f"tip {_f(s['tip_radius_um'], 'g')} um ({s['tip_radius_source']})"
-    )
-    print(
-        f"design  {d0.name}: R {d0.cap.radius_mm:.4f} mm, sag {d0.cap.sag_mm * 1e3:.2f} um, "
-        f"pitch {d0.pitch_mm:g} mm; polarity {result.polarity} ({result.polarity_source})"
-    )
-    print(
-        f"level   {lev['method']}: tilt {lev['tilt_um_per_mm']:.4g} um/mm removed, offset "
-        f"{lev['offset_um']:.4g} um, land RMS {_f(lev['land_rms_um'], '.3f')} um"
-    )
-    print(
-        f"{'#':>3} {'x_mm':>10} {'R_mm':>8} {'dR_%':>6} {'sag_um':>8} {'dsag':>6} {'width':>7} "
-        f"{'rms_um':>6} {'pv_um':>6} {'apex_off':>8}  verdict"
-    )
+    _print_head(result)
+    xy = any(d.y_mm is not None for d in result.dimples)
+    print(f"{'#':>3} {'x_mm':>9} " + (f"{'y_mm':>9} " if xy else "")
+          + f"{'R_mm':>15} {'dR_%':>6} {'sag_um':>13} {'dsag':>6} {'pos_um':>11} "
+          f"{'rms_um':>6} {'e_um':>9}  verdict")
     for d in result.dimples:
-        print(
-            f"{d.index:>3} {d.x_mm:>10.4f} {_f(d.radius_mm, '8.4f')} "
-            f"{_f(d.radius_dev_pct, '+6.2f')} "
-            f"{_f(d.sag_um, '8.2f')} {_f(d.sag_dev_um, '+6.2f')} {_f(d.width_mm, '7.4f')} "
-            f"{_f(d.form_rms_um, '6.3f')} {_f(d.form_pv_um, '6.3f')} "
-            f"{d.apex_offset_mm * 1e3:8.1f}  "
-            f"{d.verdict.upper()}"
-        )
+        e = d.apex_offset_range_um
+        print(f"{d.index:>3} {d.x_mm:>9.4f} " + (f"{_f(d.y_mm, '9.4f')} " if xy else "")
+              + f"{_q(d, 'radius_mm', '8.5f', '.4f')} {_f(d.radius_dev_pct, '+6.2f')} "
+              f"{_q(d, 'sag_um', '7.2f', '.2f')} {_f(d.sag_dev_um, '+6.2f')} "
+              f"{_q(d, 'position_um', '+6.2f', '.1f')} {_f(d.form_rms_um, '6.3f')} "
+              f"{(f'{e[0]:.0f}..{e[1]:.0f}' if e else '-'):>9}  {d.verdict.upper()}")
         for r in d.reasons:
             print(f"      - {r}")
-    pairs = result.pitch.get("pairs", [])
-    if pairs:
-        print(
-            "pitch   "
-            + ", ".join(f"{p['pitch_mm']:.5f} ({p['deviation_um']:+.2f} um)" for p in pairs)
-        )
+        if d.settle:
+            print(f"      settle: {d.settle}")
+    pm = result.pitch.get("pitch_mm") if result.pitch else None
+    if pm is not None:
+        print(f"pitch   {pm.value:.5f} +- {pm.U:.5f} mm: {pm.verdict}"
+              + (f" ({result.pitch['note']})" if result.pitch.get("note") else ""))
     elif result.pitch.get("note"):
         print(f"pitch   {result.pitch['note']}")
     for n in result.notes:

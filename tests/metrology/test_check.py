@@ -146,13 +146,16 @@ def design_file(tmp_path_factory):
 
 
 def assert_truth(result, R, h_um, *, r_tol=0.003, sag_tol_um=0.5):
+    """Every dimple's radius and sag near the truth, and the truth inside value +- U."""
     dimples = (
         result["dimples"] if isinstance(result, dict) else [d.to_json() for d in result.dimples]
     )
     assert dimples
     for d in dimples:
-        assert d["radius_mm"] == pytest.approx(R, rel=r_tol), d
-        assert d["sag_um"] == pytest.approx(h_um, abs=sag_tol_um), d
+        r, s = d["radius_mm"], d["sag_um"]
+        assert r["value"] == pytest.approx(R, rel=r_tol), d
+        assert s["value"] == pytest.approx(h_um, abs=sag_tol_um), d
+        assert abs(r["value"] - R) <= r["U"] and abs(s["value"] - h_um) <= s["U"], d
 
 
 # -- acceptance: perturbations one at a time, then all together -----------------------------
@@ -178,17 +181,21 @@ def test_synthetic_scans_pass_with_the_true_shape(case, polarity, tmp_path, caps
     p = write_kla(tmp_path / "scan.txt", x, z)
     extra = ["--tip-radius-um", str(kw["tip_um"])] if kw.get("tip_um") else []
     code, res = run(p, design_file, *extra, capsys=capsys)
-    assert code == 0 and res["verdict"] == "pass", res["reasons"]
+    # 60 um off the apexes (beyond the 20 um apex tolerance) a nominal part cannot be told
+    # from undersized dimples on the apex: inconclusive, never failed
+    expect = ("inconclusive", 3) if case == "off apex" else ("pass", 0)
+    assert (res["verdict"], code) == expect, res["reasons"]
     assert res["polarity"] == polarity
     R, h = cap70(1.0)
-    assert_truth(res, R, h * 1e3)
+    assert_truth(res, R, h * 1e3, sag_tol_um=2.0 if kw.get("e", 0) > 0.02 else 0.5)
     xs = [d["x_mm"] for d in res["dimples"]]
     assert xs == pytest.approx(list(centres), abs=2e-4)  # positions in the scan's own frame
-    assert res["pitch_mm"] == pytest.approx([1.05] * 4, abs=1e-3)
-    if kw.get("e"):
-        assert all(d["apex_offset_mm"] == pytest.approx(kw["e"], abs=0.006) for d in res["dimples"])
-    else:
-        assert all(d["apex_offset_mm"] == 0 for d in res["dimples"])
+    assert res["pitch"]["pitch_mm"]["value"] == pytest.approx(1.05, abs=1e-3)
+    for d in res["dimples"]:
+        lo, hi = d["apex_offset_range_um"]
+        assert lo <= kw.get("e", 0.0) * 1e3 <= hi, d  # the true offset is in the range used
+        if case == "off apex":
+            assert "crossing line" in d["settle"]
     if "tilt_um_per_mm" in kw:
         assert res["leveling"]["tilt_um_per_mm"] == pytest.approx(kw["tilt_um_per_mm"], abs=0.01)
         assert res["leveling"]["offset_um"] == pytest.approx(kw["offset_um"], abs=0.1)
@@ -219,6 +226,7 @@ def test_uncorrected_tip_biases_the_radius(design_file, tmp_path, capsys):
         d["section_radius_mm"] == pytest.approx(R - 12.5e-3, abs=2e-4) for d in res["dimples"]
     )
     assert all(d["radius_dev_pct"] < -1 for d in res["dimples"])
+    assert all(d["radius_mm"]["verdict"] == "fail" for d in res["dimples"])
 
 
 # -- failures must be found and named ------------------------------------------------------
@@ -239,21 +247,23 @@ def test_five_percent_shallow_dimple_fails_and_is_named(variant, design_file, tm
     assert [d["index"] for d in bad] == [2]
     assert bad[0]["x_mm"] == pytest.approx(centres[2], abs=1e-3)
     assert any("sag" in r for r in bad[0]["reasons"])
-    assert bad[0]["sag_um"] == pytest.approx(hs * 1e3, abs=0.5)
+    assert bad[0]["sag_um"]["verdict"] == "fail"
+    assert bad[0]["sag_um"]["value"] == pytest.approx(hs * 1e3, abs=0.5)
     assert "#2" in " ".join(res["reasons"])
     good = [d for d in res["dimples"] if d["verdict"] == "pass"]
     assert len(good) == 4
 
 
 def test_pitch_error_and_missing_dimple(design_file, tmp_path, capsys):
+    """A displaced dimple fails on its own position error; its neighbours do not."""
     x, z, centres = synth(n=6, shifts=[0, 0, 0, 0.008, 0, 0])
     code, res = run(write_kla(tmp_path / "a.txt", x, z), design_file, capsys=capsys)
     assert code == 1
     fails = {d["index"] for d in res["dimples"] if d["verdict"] == "fail"}
-    assert fails == {2, 3, 4}
-    assert all(
-        any("pitch" in r for r in d["reasons"]) for d in res["dimples"] if d["index"] in fails
-    )
+    assert fails == {3}
+    d3 = res["dimples"][3]
+    assert d3["position_um"]["value"] == pytest.approx(8.0, abs=1.0)
+    assert d3["position_um"]["verdict"] == "fail" and "lattice site" in " ".join(d3["reasons"])
     R, h = cap70(1.0)
     rims = [0.5, 0.5, 0.0, 0.5, 0.5]  # the middle one never formed: flat land
     x, z, centres = synth(rims=rims)
@@ -385,7 +395,9 @@ def test_scans_of_a_built_design(polarity, tmp_path, capsys):
         assert code == 0, (ang, off, res["reasons"])
         assert res["polarity"] == polarity and len(res["dimples"]) == 5
         assert_truth(res, R, h * 1e3)
-        assert all(dd["apex_offset_mm"] == pytest.approx(off, abs=0.006) for dd in res["dimples"])
+        for dd in res["dimples"]:
+            lo, hi = dd["apex_offset_range_um"]
+            assert lo <= off * 1e3 <= hi
     # the build's own reference cross-sections check out too
     other = "master" if polarity == "substrate" else "substrate"
     for role in ("profile_reference_row_x", f"profile_reference_row_60_{other}"):
@@ -403,7 +415,8 @@ def test_json_schema_and_report_png(design_file, tmp_path, capsys):
         write_kla(tmp_path / "s.txt", x, z), design_file, "--report", str(png), capsys=capsys
     )
     assert code == 0
-    assert {"verdict", "dimples", "pitch_mm", "leveling", "scan"} <= set(res)
+    assert {"verdict", "dimples", "pitch", "leveling", "scan", "apex_tol_um"} <= set(res)
+    assert res["apex_tol_um"] == 20.0
     assert {"format", "points", "tip_radius_um"} <= set(res["scan"])
     for d in res["dimples"]:
         assert {
@@ -412,10 +425,15 @@ def test_json_schema_and_report_png(design_file, tmp_path, capsys):
             "sag_um",
             "width_mm",
             "form_rms_um",
+            "lighting_deg",
+            "position_um",
             "verdict",
             "reasons",
         } <= set(d)
-        assert d["form_pv_um"] >= d["form_rms_um"] > 0
+        for q in ("radius_mm", "sag_um", "form_rms_um", "lighting_deg", "position_um"):
+            assert {"value", "u", "U", "verdict"} <= set(d[q]), q
+            assert d[q]["U"] == pytest.approx(2 * d[q]["u"], rel=1e-6) or q == "lighting_deg"
+        assert d["form_pv_um"] >= d["form_rms_um"]["value"] > 0
         assert d["width_mm"] == pytest.approx(1.0, abs=2e-3)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     img = mpimg.imread(png)

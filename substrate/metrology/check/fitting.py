@@ -12,6 +12,9 @@ from .params import FIT
 
 __all__ = [
     "Candidate",
+    "CircleFit",
+    "ar1_inflation",
+    "bin_average",
     "candidates",
     "circle_fit",
     "envelope_line",
@@ -19,6 +22,8 @@ __all__ = [
     "kasa",
     "level_line",
     "line_offset_model",
+    "line_offset_params",
+    "line_uncertainty",
     "on_apex_run_width",
     "rim_band",
     "robust_line",
@@ -150,29 +155,69 @@ def kasa(x: np.ndarray, z: np.ndarray) -> tuple[float, float, float] | None:
     return out
 
 
-def circle_fit(
-    x: np.ndarray, z: np.ndarray, p0: tuple[float, float, float]
-) -> tuple[float, float, float, np.ndarray, np.ndarray]:
-    """Lower arc z = zc - sqrt(R^2 - (x - x0)^2) by vertical least squares, outliers clipped.
+@dataclass
+class CircleFit:
+    """A lower arc z = zc - sqrt(R^2 - (x - x0)^2) fitted by vertical least squares."""
 
-    Returns (x0, zc, R, residuals, inlier mask).
-    """
+    x0: float
+    zc: float
+    R: float
+    res: np.ndarray  # residuals of every point given
+    inl: np.ndarray  # inliers
+    cov: np.ndarray  # (3, 3) covariance of (x0, zc, R) from the residuals
+    d_lateral: np.ndarray  # (3,) change of (x0, zc, R) per unit relative error of the x scale
+    n_eff: float  # independent residuals (correlation of neighbours allowed for)
+
+
+def ar1_inflation(r: np.ndarray) -> float:
+    """Variance factor (1 + rho) / (1 - rho) of residuals whose neighbours correlate by rho
+    (form error and filtered noise are not white), at least 1."""
+    if len(r) < 8:
+        return 1.0
+    d = r - r.mean()
+    den = float(np.dot(d, d))
+    rho = float(np.dot(d[1:], d[:-1]) / den) if den > 0 else 0.0
+    rho = min(max(rho, 0.0), 0.995)
+    return min((1 + rho) / (1 - rho), len(r) / 4)
+
+
+def _circle_model(p: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    s = np.sqrt(np.clip(p[2] ** 2 - (u - p[0]) ** 2, 1e-18, None))
+    return p[1] - s, s
+
+
+def _circle_jac(p: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """d(model)/d(x0, zc, R)."""
+    _, s = _circle_model(p, u)
+    return np.column_stack([-(u - p[0]) / s, np.ones_like(u), -p[2] / s])
+
+
+def bin_average(x: np.ndarray, z: np.ndarray, n_max: int) -> tuple[np.ndarray, np.ndarray]:
+    """Means of consecutive runs of points, at most ``n_max`` of them (a dense line fitted
+    as fast as a coarse one; a bin spans far less than the curvature changes over)."""
+    k = -(-len(x) // n_max)
+    if k <= 1:
+        return x, z
+    m = len(x) // k * k
+    xb, zb = x[:m].reshape(-1, k).mean(axis=1), z[:m].reshape(-1, k).mean(axis=1)
+    if m < len(x):
+        xb, zb = np.append(xb, x[m:].mean()), np.append(zb, z[m:].mean())
+    return xb, zb
+
+
+def circle_fit(x: np.ndarray, z: np.ndarray, p0: tuple[float, float, float]) -> CircleFit:
+    """Lower arc by vertical least squares, outliers clipped; with its covariance and its
+    sensitivity to the lateral scale."""
     from scipy.optimize import least_squares
 
     xm = float(np.mean(x))
     u = x - xm
 
-    def model(p, uu):
-        s = np.sqrt(np.clip(p[2] ** 2 - (uu - p[0]) ** 2, 1e-18, None))
-        return p[1] - s, s
-
     def fun(p, uu, zz):
-        m, _ = model(p, uu)
-        return zz - m
+        return zz - _circle_model(p, uu)[0]
 
     def jac(p, uu, zz):
-        _, s = model(p, uu)
-        return np.column_stack([(uu - p[0]) / s, -np.ones_like(uu), p[2] / s])
+        return -_circle_jac(p, uu)
 
     p = np.array([p0[0] - xm, p0[1], p0[2]], float)
     r0 = fun(p, u, z)
@@ -189,7 +234,29 @@ def circle_fit(
         inl = new
         p = least_squares(fun, p, jac=jac, args=(u[inl], z[inl])).x
     r = fun(p, u, z)
-    return float(p[0] + xm), float(p[1]), float(abs(p[2])), r, inl
+    J = _circle_jac(p, u[inl])
+    JtJ_inv = np.linalg.pinv(J.T @ J)
+    ri = r[inl]
+    n = len(ri)
+    infl = ar1_inflation(ri)
+    s2 = float(np.dot(ri, ri)) / max(n - 3, 1)
+    cov = s2 * infl * JtJ_inv
+    _, sq = _circle_model(p, u[inl])
+    d_lat = JtJ_inv @ (J.T @ ((u[inl] - p[0]) ** 2 / sq))
+    return CircleFit(float(p[0] + xm), float(p[1]), float(abs(p[2])), r, inl, cov, d_lat,
+                     n / infl)
+
+
+def line_uncertainty(x: np.ndarray, r: np.ndarray) -> tuple[float, float, float]:
+    """(mean x, standard uncertainty of the line at it, of its slope) of a straight line
+    fitted to points ``x`` with residuals ``r`` (neighbour correlation allowed for)."""
+    n = len(x)
+    if n < 3:
+        return (float(x.mean()) if n else 0.0), math.inf, math.inf
+    xb = float(x.mean())
+    s2 = float(np.dot(r, r)) / (n - 2) * ar1_inflation(r)
+    sxx = float(np.dot(x - xb, x - xb))
+    return xb, math.sqrt(s2 / n), math.sqrt(s2 / sxx) if sxx > 0 else math.inf
 
 
 def rim_band(half_chord: float, r_tip: float, step: float) -> float:
@@ -197,12 +264,14 @@ def rim_band(half_chord: float, r_tip: float, step: float) -> float:
     return max(FIT.rim_band_frac * half_chord, FIT.rim_band_tips * r_tip, FIT.rim_band_steps * step)
 
 
-def line_offset_model(s: np.ndarray, delta: np.ndarray, dtol: float) -> np.ndarray:
-    """Offset e(s) = |alpha + beta s| of a straight line from a straight row, fitted robustly
-    to the shortfalls ``delta`` = a^2 - c^2 of the squared half chords."""
+def line_offset_params(s: np.ndarray, delta: np.ndarray, dtol: float
+                       ) -> tuple[float, float, float]:
+    """(alpha, beta, s_mean): the offset e(s) = |alpha + beta (s - s_mean)| of a straight
+    line from a straight row, fitted robustly to squared offsets ``delta``."""
     from scipy.optimize import least_squares
 
-    t = s - s.mean()
+    sm = float(s.mean())
+    t = s - sm
     span = max(float(np.ptp(t)), 1e-9)
     e_own = np.sqrt(np.clip(delta, 0, None))
     starts = [(float(np.median(e_own)), 0.0)]
@@ -217,7 +286,13 @@ def line_offset_model(s: np.ndarray, delta: np.ndarray, dtol: float) -> np.ndarr
         if best is None or sol.cost < best.cost:
             best = sol
     a, bb = best.x  # type: ignore[union-attr]
-    return np.abs(a + bb * t)
+    return float(a), float(bb), sm
+
+
+def line_offset_model(s: np.ndarray, delta: np.ndarray, dtol: float) -> np.ndarray:
+    """Offset e(s) at each of ``s`` (see :func:`line_offset_params`)."""
+    a, bb, sm = line_offset_params(s, delta, dtol)
+    return np.abs(a + bb * (s - sm))
 
 
 # -- candidate dimples ---------------------------------------------------------------------
@@ -227,7 +302,7 @@ class Candidate:
 
     i0: int
     i1: int
-    kind: str = "dimple"  # dimple | partial | spike | wide | bad
+    kind: str = "dimple"  # dimple | partial | spike | wide | deep
     circle: tuple[float, float, float] | None = None  # (x0, zc, R) from the deep part
     half_chord: float = 0.0
 
@@ -246,10 +321,13 @@ def on_apex_run_width(radius: float, sag: float) -> float:
 
 def candidates(x: np.ndarray, r: np.ndarray, sag: float, run_width: float) -> list[Candidate]:
     """Runs of ``r`` (below the land) deeper than the detection depth of a cap of ``sag``,
-    neighbours merged, each named a dimple, a spike or too wide against ``run_width``."""
-    deep = (r < -FIT.detect_depth_frac * sag) & (r > -FIT.max_depth_frac * sag)
+    neighbours merged, each named a dimple, a spike, too wide, or too deep against
+    ``run_width`` (a stretch deeper than any cap of the design as wide as a spike is a
+    feature of another design, not a dropout)."""
+    below = r < -FIT.detect_depth_frac * sag
+    too_deep = r < -FIT.max_depth_frac * sag
     merged: list[list[int]] = []
-    for i0, i1 in runs(deep):
+    for i0, i1 in runs(below):
         if merged:
             j0, j1 = merged[-1]
             if x[i0] - x[j1] < 0.5 * run_width and x[i1] - x[j0] <= FIT.max_run_frac * run_width:
@@ -259,8 +337,11 @@ def candidates(x: np.ndarray, r: np.ndarray, sag: float, run_width: float) -> li
     out = []
     for i0, i1 in merged:
         w = x[i1] - x[i0]
+        deep_w = max((x[b] - x[a] for a, b in runs(too_deep[i0 : i1 + 1] )), default=-1.0)
         kind = (
-            "spike"
+            "deep"
+            if deep_w >= FIT.min_run_frac * run_width
+            else "spike"
             if w < FIT.min_run_frac * run_width
             else "wide"
             if w > FIT.max_run_frac * run_width
@@ -272,10 +353,10 @@ def candidates(x: np.ndarray, r: np.ndarray, sag: float, run_width: float) -> li
 
 def fit_deep(c: Candidate, x: np.ndarray, r: np.ndarray, sag: float, radius: float) -> None:
     """First circle from the deep part of a run (robust algebraic fit)."""
-    if c.kind in ("spike", "wide"):
+    if c.kind in ("spike", "wide", "deep"):
         return
     sl = slice(c.i0, c.i1 + 1)
-    deep = r[sl] < -FIT.detect_depth_frac * sag
+    deep = (r[sl] < -FIT.detect_depth_frac * sag) & (r[sl] > -FIT.max_depth_frac * sag)
     circ = kasa(x[sl][deep], r[sl][deep])
     if circ is None or not (0 < circ[1] < circ[2]) or circ[2] > 20 * radius:
         c.circle, c.half_chord = None, 0.0

@@ -1,5 +1,13 @@
-"""The design's tolerances applied: per dimple (radius, sag, form, lighting), between
-neighbours (pitch, missing dimples), and the reasons for the scan's verdict."""
+"""The design's tolerances applied to what a line determines of each dimple: radius, sag,
+form and lighting error, each a value with its uncertainty and a verdict by the rule of
+:mod:`.decision`.
+
+A line gives each dimple's section (its radius R_f and the height of its centre above the
+land) but not the distance e from the line to the apex: R = sqrt(R_f^2 + e^2) + t and
+sag = sqrt(R_f^2 + e^2) - zc_f over the offsets the line's geometry allows
+(:mod:`.offsets`). That range enters the uncertainty as a rectangular distribution, so a
+dimple passes only if it conforms wherever on that range the line really ran.
+"""
 
 from __future__ import annotations
 
@@ -10,168 +18,203 @@ import numpy as np
 
 from ...model.design import Design, Tolerances
 from ...optics import sensitivity
-from .params import FIT
-from .result import DimpleResult, round7
+from .decision import K, Measured, decide, measured
+from .params import CheckOptions
+from .result import DimpleResult, Section
 
-__all__ = [
-    "judge_dimple",
-    "judge_lighting",
-    "match_lattice",
-    "number",
-    "overall_reasons",
-    "pair_table",
-]
+__all__ = ["judge_dimple", "section_budget", "settle_hint", "summary_reasons"]
 
-#: lattice lines through centres: (m, n) primitive vectors, spacing p * sqrt(m^2 + mn + n^2)
-_LATTICE_VECTORS = ((1, 0, "row"), (1, 1, "30 deg to the rows"), (2, 1, "19.1 deg to the rows"))
+#: offsets sampled across a dimple's range for the joint radius-and-sag test
+_E_SAMPLES = 21
 
-#: a neighbour pair on the lattice line: (dimple, next dimple, gap mm, deviation um, in tolerance)
-Pair = tuple[DimpleResult, DimpleResult, float, float, bool]
-
-
-def judge_dimple(d: DimpleResult, design: Design, tol: Tolerances) -> None:
-    """Radius, sag and form residual against the design and its tolerances."""
-    if d.radius_mm is None or d.sag_um is None:
-        return
-    cap = design.cap
-    d.radius_dev_pct = (d.radius_mm / cap.radius_mm - 1) * 100
-    d.sag_dev_um = d.sag_um - cap.sag_mm * 1e3
-    if abs(d.radius_dev_pct) > tol.radius_pct:
-        d.fail(
-            f"radius {d.radius_mm:.4f} mm is {d.radius_dev_pct:+.2f} % from the design's "
-            f"{cap.radius_mm:.4f} mm (tolerance +/-{tol.radius_pct:g} %)"
-        )
-    if abs(d.sag_dev_um) > tol.sag_um:
-        d.fail(
-            f"sag {d.sag_um:.2f} um is {d.sag_dev_um:+.2f} um from the design's "
-            f"{cap.sag_mm * 1e3:.2f} um (tolerance +/-{tol.sag_um:g} um)"
-        )
-    if d.form_rms_um is not None and d.form_rms_um > tol.form_rms_um:
-        d.fail(f"form residual {d.form_rms_um:.3f} um RMS exceeds {tol.form_rms_um:g} um")
+#: what settles an inconclusive quantity, by the source that dominates its uncertainty
+_SETTLE = {
+    "apex_offset": "a line through the apex, a crossing line through this dimple, or an "
+    "areal map",
+    "tip": "a calibrated stylus tip radius (--tip-u-um) or a smaller tip",
+    "fit": "a finer or less noisy scan of this dimple",
+    "form": "a finer or less noisy scan of this dimple",
+    "level": "a scan with more land beside the dimples",
+    "lateral": "a lateral calibration of the instrument (--lateral-u-pct)",
+    "position": "a finer scan, or an areal map",
+}
 
 
-def _lattice_line(gap_mm: float, pitch_mm: float) -> tuple[float, str] | None:
-    """(spacing, name) of the lattice line whose spacing the median neighbour gap fits."""
-    for m, n, label in _LATTICE_VECTORS:
-        L = pitch_mm * math.sqrt(m * m + m * n + n * n)
-        k = max(1, round(gap_mm / L))
-        if abs(gap_mm / k - L) <= FIT.lattice_match_frac * L:
-            return L, label
-    return None
+def section_budget(
+    s: Section, e: float, level_u: float, lateral_u: float
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Standard uncertainties of R and of the sag (mm) by source, at offset ``e``."""
+    rho = math.sqrt(s.R_f**2 + e * e)
+    g = np.array([s.R_f / rho, -1.0])  # d(sag)/d(R_f, zc_f)
+    fit_R = math.sqrt(max(s.cov[0, 0], 0.0)) * s.R_f / rho
+    fit_h = math.sqrt(max(float(g @ s.cov @ g), 0.0))
+    lat = np.array(s.d_lateral[:2]) * lateral_u
+    bR = {"fit": fit_R, "tip": s.u_t, "lateral": abs(lat[0]) * s.R_f / rho}
+    bh = {"fit": fit_h, "level": level_u, "lateral": abs(float(g @ lat))}
+    return bR, bh
 
 
-def match_lattice(
-    dimples: list[DimpleResult], design: Design, tol: Tolerances, notes: list[str]
-) -> tuple[dict[str, Any], list[Pair]]:
-    """Match centres to a lattice line: pitch between neighbours, missing dimples (added to
-    ``dimples``). Returns the pitch summary (its "pairs" filled by :func:`pair_table`) and
-    the neighbour pairs."""
-    p = design.pitch_mm
-    out: dict[str, Any] = {"design_pitch_mm": p, "checked": False, "pairs": []}
-    pairs: list[Pair] = []
-    placed = sorted((d for d in dimples if d.radius_mm is not None), key=lambda d: d.x_mm)
-    if len(placed) < 2:
-        out["note"] = "fewer than two fitted dimples: no pitch to measure"
-        return out, pairs
-    xs = np.array([d.x_mm for d in placed])
-    gaps = np.diff(xs)
-    med = float(np.median(gaps))
-    match = _lattice_line(med, p)
-    if match is None:
-        out["note"] = (
-            f"neighbour spacing {med:.4f} mm is not that of a lattice line through "
-            "centres: the scan is not along a row; pitch not checked"
-        )
-        notes.append(out["note"])
-        return out, pairs
-    L, label = match
-    n = np.concatenate([[0], np.cumsum(np.maximum(1, np.rint(gaps / L)).astype(int))])
-    s0 = float(np.mean(xs - n * L))
-    out.update(checked=True, spacing_mm=L, line=label)
-    for d, ni in zip(placed, n, strict=True):
-        d.lattice_n = int(ni)
-        d.lattice_error_um = (d.x_mm - (s0 + ni * L)) * 1e3
-    for i in range(len(placed) - 1):
-        a, b = placed[i], placed[i + 1]
-        if n[i + 1] - n[i] != 1:
-            continue
-        g = b.x_mm - a.x_mm
-        dev = (g - L) * 1e3
-        ok = abs(dev) <= tol.pitch_um
-        pairs.append((a, b, g, dev, ok))
-        if not ok:
-            for d, other in ((a, b), (b, a)):
-                d.fail(
-                    f"pitch to the dimple at x={other.x_mm:.4f} mm is {g:.5f} mm, "
-                    f"{dev:+.2f} um from {L:.5f} mm (tolerance +/-{tol.pitch_um:g} um)"
-                )
-    _add_missing(dimples, s0, L, int(n[0]), int(n[-1]))
-    return out, pairs
+def _lighting(design: Design, R: float, h: float) -> float:
+    c = R - h
+    if not (0 < h < R) or R * R <= c * c:
+        return math.inf
+    return float(sensitivity(design, R, h, chord_mm=2 * math.sqrt(R * R - c * c))["max_deg"])
 
 
-def _add_missing(dimples: list[DimpleResult], s0: float, L: float, n0: int, n1: int) -> None:
-    """Lattice positions between found dimples where none stands (beyond the first and the
-    last the scan may simply have left the dimple field)."""
-    occupied = [dd.x_mm for dd in dimples]
-    for k in range(n0 + 1, n1):
-        pos = s0 + k * L
-        if not any(abs(o - pos) < FIT.lattice_occupy_frac * L for o in occupied):
-            d = DimpleResult(index=-1, x_mm=pos, missing=True, lattice_n=int(k))
-            d.fail("no dimple found where the lattice puts one")
-            dimples.append(d)
+def _family(
+    s: Section, e_lo: float, e_hi: float, level_u: float, lateral_u: float
+) -> tuple[float, float, dict[str, float], float, float, dict[str, float]]:
+    """(R value, its half range, budget; sag value, its half range, budget) over [e_lo, e_hi]."""
+    R_lo, R_hi = s.radius(e_lo), s.radius(e_hi)
+    h_lo, h_hi = s.sag(e_lo), s.sag(e_hi)
+    bR, bh = section_budget(s, 0.5 * (e_lo + e_hi), level_u, lateral_u)
+    bR["apex_offset"] = (R_hi - R_lo) / math.sqrt(12)
+    bh["apex_offset"] = (h_hi - h_lo) / math.sqrt(12)
+    return 0.5 * (R_lo + R_hi), 0.5 * (R_hi - R_lo), bR, 0.5 * (h_lo + h_hi), \
+        0.5 * (h_hi - h_lo), bh
 
 
-def number(dimples: list[DimpleResult]) -> None:
-    """Sort the dimples along the scan and number them in that order."""
-    dimples.sort(key=lambda d: d.x_mm)
-    for i, d in enumerate(dimples):
-        d.index = i
+def _stat(budget: dict[str, float]) -> float:
+    return math.sqrt(sum(v * v for k, v in budget.items() if k != "apex_offset"))
 
 
-def pair_table(pairs: list[Pair]) -> list[dict[str, Any]]:
-    """The neighbour pairs as the JSON gives them (after :func:`number`)."""
-    return [
-        {
-            "from": a.index,
-            "to": b.index,
-            "pitch_mm": round7(g),
-            "deviation_um": round7(dev),
-            "verdict": "pass" if ok else "fail",
-        }
-        for a, b, g, dev, ok in pairs
+def _lighting_measure(
+    design: Design, s: Section, e_lo: float, e_hi: float, uR: float, uh: float, tol: float
+) -> Measured:
+    """Lighting error over the offset range and the radius and sag uncertainties: its
+    value at the middle, its reach U the farthest of the sampled corners."""
+    e_mid = 0.5 * (e_lo + e_hi)
+    value = _lighting(design, s.radius(e_mid), s.sag(e_mid))
+    vals = [
+        _lighting(design, s.radius(e) + a * K * uR, s.sag(e) + b * K * uh)
+        for e in (e_lo, e_mid, e_hi)
+        for a in (-1, 0, 1)
+        for b in (-1, 0, 1)
     ]
+    lo_v, hi_v = min(vals), max(vals)
+    U = max(hi_v - value, value - lo_v, 0.0)
+    m = Measured(value, U / K, U, None, tol, "inconclusive", {"combined": U / K})
+    if math.isfinite(hi_v) and hi_v <= tol:
+        m.verdict = "pass"
+    elif lo_v > tol:
+        m.verdict = "fail"
+    return m
 
 
-def judge_lighting(dimples: list[DimpleResult], design: Design, tol: Tolerances) -> None:
-    """Lighting-direction error of each measured dimple against the design's."""
-    for d in dimples:
-        if d.radius_mm is None or d.sag_um is None:
+def _jointly_out(
+    s: Section, e_lo: float, e_hi: float, design: Design, tol: Tolerances,
+    UR: float, Uh: float,
+) -> bool:
+    """Whether at every offset of the range radius or sag is proven out (U from the data)."""
+    R0, h0 = design.cap.radius_mm, design.cap.sag_mm
+    rlo, rhi = R0 * (1 - tol.radius_pct / 100), R0 * (1 + tol.radius_pct / 100)
+    hlo, hhi = h0 - tol.sag_um * 1e-3, h0 + tol.sag_um * 1e-3
+    for e in np.linspace(e_lo, e_hi, _E_SAMPLES):
+        R, h = s.radius(float(e)), s.sag(float(e))
+        if decide(R, UR, rlo, rhi) != "fail" and decide(h, Uh, hlo, hhi) != "fail":
+            return False
+    return True
+
+
+def judge_dimple(
+    d: DimpleResult,
+    design: Design,
+    tol: Tolerances,
+    e_range: tuple[float, float],
+    level_u: float,
+    opts: CheckOptions,
+) -> None:
+    """Radius, sag, form and lighting of one dimple over its offset range (|e|, mm)."""
+    s = d._section
+    if s is None or d.verdict == "fail":
+        return
+    e_lo, e_hi = e_range
+    cap = design.cap
+    lat = opts.lateral_u_pct / 100
+    R, hR, bR, h, hh, bh = _family(s, e_lo, e_hi, level_u, lat)
+    R0, h0 = cap.radius_mm, cap.sag_mm
+    t_r = R0 * tol.radius_pct / 100
+    qR = measured(R, bR, R0 - t_r, R0 + t_r)
+    qh = measured(h * 1e3, {k: v * 1e3 for k, v in bh.items()}, (h0 * 1e3 - tol.sag_um),
+                  (h0 * 1e3 + tol.sag_um))
+    n_eff = max(s.n_eff, 2.0)
+    rms = d.form_rms_um or 0.0
+    qf = measured(rms, {"form": rms / math.sqrt(2 * n_eff)}, None, tol.form_rms_um)
+    ql = _lighting_measure(design, s, e_lo, e_hi, _stat(bR), _stat(bh), tol.lighting_deg)
+    d.quantities.update(radius_mm=qR, sag_um=qh, form_rms_um=qf, lighting_deg=ql)
+    d.radius_mm, d.sag_um, d.lighting_deg = R, h * 1e3, ql.value
+    d.radius_dev_pct = (R / R0 - 1) * 100
+    d.sag_dev_um = (h - h0) * 1e3
+    c = R - h
+    d.diameter_mm = 2 * math.sqrt(max(R * R - c * c, 0.0))
+    d.apex_offset_range_um = [e_lo * 1e3, e_hi * 1e3]
+    _reasons(d, design, tol)
+    if d.verdict != "fail" and _jointly_out(s, e_lo, e_hi, design, tol,
+                                            K * _stat(bR), K * _stat(bh)):
+        d.fail(
+            f"no offset of the line from the apex within {e_lo * 1e3:.0f}..{e_hi * 1e3:.0f} um "
+            "makes radius and sag conform together"
+        )
+    d.judge()
+    if d.verdict == "inconclusive":
+        d.settle = settle_hint(d)
+
+
+def _reasons(d: DimpleResult, design: Design, tol: Tolerances) -> None:
+    cap = design.cap
+    q = d.quantities
+    text = {
+        "radius_mm": lambda m: (
+            f"radius {m.value:.4f} +- {m.U:.4f} mm against the design's {cap.radius_mm:.4f} "
+            f"mm +- {tol.radius_pct:g} %"
+        ),
+        "sag_um": lambda m: (
+            f"sag {m.value:.2f} +- {m.U:.2f} um against the design's {cap.sag_mm * 1e3:.2f} "
+            f"+- {tol.sag_um:g} um"
+        ),
+        "form_rms_um": lambda m: f"form residual {m.value:.3f} +- {m.U:.3f} um RMS against "
+        f"at most {tol.form_rms_um:g} um",
+        "lighting_deg": lambda m: f"lighting-direction error {m.value:.2f} (up to "
+        f"{m.value + m.U:.2f}) deg against at most {tol.lighting_deg:g} deg",
+    }
+    for name, fmt in text.items():
+        m = q.get(name)
+        if m is None or m.verdict == "pass":
             continue
-        s = sensitivity(design, d.radius_mm, d.sag_um * 1e-3, chord_mm=d.diameter_mm)
-        d.lighting_deg = float(s["max_deg"])
-        if d.lighting_deg > tol.lighting_deg:
-            d.fail(
-                f"lighting-direction error {d.lighting_deg:.2f} deg exceeds "
-                f"{tol.lighting_deg:g} deg"
-            )
+        word = "out of tolerance" if m.verdict == "fail" else "not proven in tolerance"
+        d.reasons.append(f"{fmt(m)}: {word}")
 
 
-def overall_reasons(dimples: list[DimpleResult], skipped: list[dict[str, Any]]) -> list[str]:
-    """Why the scan fails, if it does: nothing checked, nothing fitted, dimples out of
-    tolerance."""
+def settle_hint(d: DimpleResult) -> str | None:
+    """What measurement would settle the inconclusive quantities of a dimple."""
+    for m in d.quantities.values():
+        if m.verdict == "inconclusive":
+            src = m.dominant()
+            if src in _SETTLE:
+                return _SETTLE[src]
+    return _SETTLE["apex_offset"]
+
+
+def summary_reasons(dimples: list[DimpleResult], skipped: list[dict[str, Any]]) -> list[str]:
+    """Why the scan does not pass, if it does not: nothing checked, dimples proven out or
+    not proven in."""
     reasons = []
-    whole = [d for d in dimples if not d.missing and d.radius_mm is not None]
-    if not dimples:
+    whole = [d for d in dimples if not d.missing]
+    if not whole:
         reasons.append(
             "the scan crosses no whole dimple"
             + (f" ({len(skipped)} cut by the scan ends or set aside)" if skipped else "")
         )
-    elif not whole:
-        reasons.append("no dimple could be fitted")
-    bad = [d for d in dimples if d.verdict != "pass"]
-    if bad:
-        reasons.append(
-            f"{len(bad)} of {len(dimples)} dimples out of tolerance: "
-            + ", ".join(f"#{d.index} at x={d.x_mm:.4f} mm" for d in bad)
-        )
+    for verdict, word in (("fail", "out of tolerance"), ("inconclusive", "not proven in "
+                                                                          "tolerance")):
+        bad = [d for d in dimples if d.verdict == verdict]
+        if bad:
+            where = ", ".join(_where(d) for d in bad[:12]) + (" ..." if len(bad) > 12 else "")
+            reasons.append(f"{len(bad)} of {len(dimples)} dimples {word}: {where}")
     return reasons
+
+
+def _where(d: DimpleResult) -> str:
+    if d.y_mm is not None:
+        return f"#{d.index} at ({d.x_mm:.3f}, {d.y_mm:.3f}) mm"
+    return f"#{d.index} at x={d.x_mm:.4f} mm"

@@ -13,22 +13,22 @@ from ...model.design import Design
 from ...model.polarity import Polarity
 from .fitting import (
     Candidate,
+    bin_average,
     candidates,
     circle_fit,
     envelope_line,
     fit_deep,
     level_line,
-    line_offset_model,
+    line_uncertainty,
     on_apex_run_width,
     rim_band,
     robust_sigma,
 )
 from .params import FIT
-from .result import DimpleResult, SectionFit, round7
+from .result import DimpleResult, Section, SectionFit, round7
 
 __all__ = [
     "choose_polarity",
-    "correct_off_apex",
     "find_candidates",
     "land_mask",
     "level",
@@ -113,10 +113,18 @@ def land_mask(
     design: Design,
     r_tip: float,
     step: float,
+    polarity: str | None = None,
 ) -> np.ndarray:
     """Everything outside the candidates' rims (with a guard) and near the envelope."""
     land = np.ones(len(x), bool)
-    guard = FIT.land_guard_frac * design.cap.rim_radius_mm + 2 * r_tip + 2 * step
+    # a ball resting on the land touches a convex cap's 35 deg wall 0.32 r before its rim;
+    # over a concave dimple's edge the land is traced to the rim itself
+    sign = Polarity(design.polarity).sign if polarity is None else Polarity(polarity).sign
+    guard = (
+        FIT.land_guard_frac * design.cap.rim_radius_mm
+        + (FIT.land_guard_tips * r_tip if sign > 0 else 0.0)
+        + 2 * step
+    )
     for c in cands:
         lo, hi = c.extent(x)
         land &= ~((x >= lo - guard) & (x <= hi + guard))
@@ -146,6 +154,10 @@ def level(
         notes.append(_LEVEL_NOTES[method])
     r_land = zd[land] - (m * x[land] + b)
     rms = float(np.sqrt(np.mean(r_land[inl] ** 2))) if inl.size and inl.any() else None
+    if inl.size and inl.sum() >= 3:
+        xb, u_b, u_m = line_uncertainty(x[land][inl], r_land[inl])
+    else:
+        xb, u_b, u_m = float(np.mean(x)), math.nan, math.nan
     lev = {
         "method": method,
         "tilt_um_per_mm": -sign * m * 1e3,
@@ -155,6 +167,9 @@ def level(
         "land_points": int(land.sum()),
         "land_outliers": int((~inl).sum()) if inl.size else 0,
         "land_rms_um": rms * 1e3 if rms is not None else None,
+        "u_offset_um": u_b * 1e3,
+        "u_tilt_um_per_mm": u_m * 1e3,
+        "at_x_mm": xb,
     }
     lev = {k: round7(float(v)) if isinstance(v, float) else v for k, v in lev.items()}
     return lev, float(m), float(b)
@@ -179,9 +194,10 @@ def measure_dimples(
         if c.kind == "spike":
             skipped.append({"x_mm": round7(xc), "reason": "narrow spike or dropout, not a dimple"})
             continue
-        if c.kind == "dimple" and c.circle is not None:
+        at_end = c.i0 == 0 or c.i1 == len(x) - 1
+        if (c.kind == "dimple" and c.circle is not None) or at_end:
             lo, hi = c.extent(x)
-            if lo < x[0] or hi > x[-1] or c.i0 == 0 or c.i1 == len(x) - 1:
+            if lo < x[0] or hi > x[-1] or at_end:
                 c.kind = "partial"
                 at_start = lo < x[0] or c.i0 == 0
                 skipped.append(
@@ -196,6 +212,11 @@ def measure_dimples(
             d.fail(
                 f"a feature {(x[c.i1] - x[c.i0]) * 1e3:.0f} um wide at 30 % depth: "
                 "not one cap of this design"
+            )
+        elif c.kind == "deep":
+            d.fail(
+                f"a feature {(x[c.i1] - x[c.i0]) * 1e3:.0f} um wide and deeper than "
+                f"{FIT.max_depth_frac:g} sags: not one cap of this design"
             )
         elif c.circle is None:
             d.fail("the cross-section is not a circular cap")
@@ -215,7 +236,7 @@ def _measure_section(
     step: float,
 ) -> None:
     """The circle inside the rim band: centre, form residual and the section's radius and
-    sag, corrected for the stylus tip."""
+    centre height with their covariance (tip, levelling and lateral scale added later)."""
     x0, zc, R = c.circle  # type: ignore[misc]
     hc = c.half_chord
     band = rim_band(hc, r_tip, step)
@@ -224,64 +245,42 @@ def _measure_section(
         d.fail(f"only {int(win.sum())} points inside the rim band: the scan is too coarse")
         return
     xw, zw = x[win], zl[win]
-    x0, zc, Rf, res, inl = circle_fit(xw, zw, (x0, zc, R))
+    xb, zb = bin_average(xw, zw, FIT.max_fit_points)
+    f = circle_fit(xb, zb, (x0, zc, R))
+    x0, zc, Rf = f.x0, f.zc, f.R
+    # residuals of every point to the circle: the form error as sampled
+    res = zw - (zc - np.sqrt(np.clip(Rf * Rf - (xw - x0) ** 2, 0, None)))
+    sig = robust_sigma(res)
+    inl = np.abs(res - np.median(res)) <= FIT.clip_sigma * sig + FIT.sigma_floor_mm
     d.x_mm = x0
     d.points, d.outliers = int(inl.sum()), int((~inl).sum())
     r_in = res[inl]
     d.form_rms_um = float(np.sqrt(np.mean(r_in**2))) * 1e3
     d.form_pv_um = float(r_in.max() - r_in.min()) * 1e3
-    # the stylus traces R - r over a concave arc (substrate), R + r over a convex one (master)
-    Rs = Rf + (r_tip if sign < 0 else -r_tip)
     sag_s = Rf - zc
-    if not (0 < sag_s < Rs):
+    # the stylus traces R - r over a concave arc (substrate), R + r over a convex one (master)
+    t = r_tip if sign < 0 else -r_tip
+    if not (0 < sag_s < Rf + t) or Rf + t <= 0:
         d.fail(f"fitted arc R={Rf:.4f} mm, depth {sag_s * 1e3:.1f} um is not a cap")
         return
-    d.section_radius_mm, d.section_sag_um = Rs, sag_s * 1e3
-    d.width_mm = 2 * math.sqrt(max(Rs * Rs - (Rs - sag_s) ** 2, 0.0))
+    d.section_radius_mm, d.section_sag_um = Rf + t, sag_s * 1e3
+    d.width_mm = 2 * math.sqrt(max(Rf * Rf - zc * zc, 0.0))
     if d.outliers:
         d.notes.append(f"{d.outliers} outlier points (dropouts, debris) left out of the fit")
     if r_tip:
         d.notes.append(f"radius corrected for a {r_tip * 1e3:g} um stylus tip")
-    d._fit = SectionFit(x=xw, res=res, inl=inl, x0=x0, zc=zc, R=Rf, band=band, half_chord=hc)
+    cov = f.cov[1:, 1:][::-1, ::-1]  # (R, zc)
+    d._section = Section(
+        x0=x0, R_f=Rf, zc_f=zc, cov=cov,
+        budget_R={"fit": math.sqrt(cov[0, 0])}, budget_zc={"fit": math.sqrt(cov[1, 1])},
+        t=t, u_t=0.0, u_x0=math.sqrt(f.cov[0, 0]), n_eff=f.n_eff,
+        d_lateral=(float(f.d_lateral[2]), float(f.d_lateral[1]), float(f.d_lateral[0])),
+    )
+    keep = _report_subset(len(xw))
+    d._fit = SectionFit(x=xw[keep], res=res[keep], inl=inl[keep], x0=x0, zc=zc, R=Rf,
+                        band=band, half_chord=hc)
 
 
-def correct_off_apex(dimples: list[DimpleResult], rim_radius_mm: float) -> None:
-    """Correct sections that missed the apex; the offset is shared along a straight line."""
-    a0 = rim_radius_mm
-    # tolerances on the shortfall a^2 - c^2 of the squared half chord (mm^2)
-    dtol = 2 * a0 * FIT.off_apex_half_chord_frac * a0
-    ctol = 2 * a0 * FIT.off_apex_consistency_frac * a0
-    fitted = [d for d in dimples if d.width_mm is not None]
-    if not fitted:
-        return
-    s = np.array([d.x_mm for d in fitted])
-    delta = np.array([a0 * a0 - (d.width_mm / 2) ** 2 for d in fitted])  # type: ignore[operator]
-    for d, dl in zip(fitted, delta, strict=True):
-        d.own_offset_mm = math.sqrt(dl) if dl > dtol else 0.0
-    on_line = len(fitted) >= 3
-    e_line = line_offset_model(s, delta, ctol) if on_line else np.sqrt(np.clip(delta, 0, None))
-    for d, dl, e in zip(fitted, delta, e_line, strict=True):
-        if on_line and abs(dl - e * e) > ctol:
-            more = "narrower" if dl > e * e else "wider"
-            d.notes.append(
-                f"chord {d.width_mm:.4f} mm is {more} than the line's offset from the apex "
-                "explains "
-                f"(its own chord implies {d.own_offset_mm * 1e3:.0f} um): the dimple's own size"
-            )
-        Rs, hs = d.section_radius_mm, d.section_sag_um * 1e-3  # type: ignore[operator]
-        if e * e > dtol:
-            R = math.sqrt(Rs * Rs + e * e)
-            d.radius_mm, d.sag_um, d.apex_offset_mm = R, (R - (Rs - hs)) * 1e3, float(e)
-            d.notes.append(
-                f"the scan line passes {e * 1e3:.1f} um from the apex (chord {d.width_mm:.4f} mm, "
-                f"design {2 * a0:.4f} mm): radius and sag corrected from the section"
-                + (
-                    ""
-                    if on_line
-                    else "; with fewer than 3 dimples this cannot be told from an undersized dimple"
-                )
-            )
-        else:
-            d.radius_mm, d.sag_um, d.apex_offset_mm = Rs, hs * 1e3, 0.0
-        R, h = d.radius_mm, d.sag_um * 1e-3
-        d.diameter_mm = 2 * math.sqrt(max(R * R - (R - h) ** 2, 0.0))
+def _report_subset(n: int, most: int = 20000) -> slice:
+    """Every k-th point, at most ``most`` of them (what a report panel can show)."""
+    return slice(None, None, max(1, -(-n // most)))

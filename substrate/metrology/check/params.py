@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
-__all__ = ["FIT", "FitModel"]
+from ...errors import OptionError
+
+__all__ = ["FIT", "CheckOptions", "FitModel"]
 
 
 @dataclass(frozen=True)
@@ -25,8 +28,10 @@ class FitModel:
     rim_band_tips: float = 4.0
     #: ... and this many samples
     rim_band_steps: float = 3.0
-    #: the land starts this fraction of the half chord beyond a rim
-    land_guard_frac: float = 0.03
+    #: the land starts this fraction of the half chord beyond a rim ...
+    land_guard_frac: float = 0.02
+    #: ... and, beside a convex cap, this many tip radii further (where the ball leaves it)
+    land_guard_tips: float = 0.4
     #: steepest tilt of a mounted part expected (20 um/mm, 1.1 deg), for the rough envelope
     max_tilt: float = 0.02
     #: residuals beyond this many robust sigmas are outliers (debris, dropouts)
@@ -38,6 +43,8 @@ class FitModel:
     min_land_span_frac: float = 0.3
     #: fewest points in a circle fit
     min_fit_points: int = 12
+    #: most points a circle is fitted to (denser sections are averaged in bins first)
+    max_fit_points: int = 4000
     #: half chord short of the design's by more than this fraction of the rim radius: the
     #: scan line missed the apex (on a 1 mm cap: 14 um off, where the uncorrected sag is
     #: 0.1 um shallow; the chord scatter of a scan with 0.3 um noise is 4 times smaller)
@@ -58,3 +65,36 @@ class FitModel:
 
 
 FIT = FitModel()
+
+
+@dataclass(frozen=True)
+class CheckOptions:
+    """What the operator vouches for, and the instrument's calibration: the inputs of the
+    uncertainty that the data cannot give (``substrate check`` flags of the same names)."""
+
+    #: how far a line scan may lie from the apexes it crosses (or, with ``--line``, from
+    #: where it is stated to run), um: a bound, not an assumption of zero
+    apex_tol_um: float = 20.0
+    #: standard uncertainty of the stylus tip radius, um (None: 10 % of the radius)
+    tip_u_um: float | None = None
+    #: standard uncertainty of the lateral scale, percent
+    lateral_u_pct: float = 0.02
+    #: standard uncertainty of a stated line position (stage coordinates, --line), um
+    stage_u_um: float = 2.0
+
+    def __post_init__(self) -> None:
+        for name in ("apex_tol_um", "tip_u_um", "lateral_u_pct", "stage_u_um"):
+            v = getattr(self, name)
+            if v is None and name == "tip_u_um":
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                math.isfinite(v) and 0 <= v <= 1e4
+            ):
+                flag = name.replace("_", "-")
+                raise OptionError(f"{flag}={v!r} must be a number in 0..10000")
+
+    def tip_u_mm(self, r_tip_mm: float) -> float:
+        return (0.1 * r_tip_mm) if self.tip_u_um is None else self.tip_u_um * 1e-3
+
+
+DEFAULTS = CheckOptions()

@@ -56,7 +56,8 @@ def _reference(result: CheckResult, prof: LevelledProfile, fitted: Fitted) -> np
     ref = np.zeros_like(prof.z_level_um)
     cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
     for d, _ in fitted:
-        key = round(d.apex_offset_mm, 4)
+        rng = d.apex_offset_range_um or [0.0, 0.0]
+        key = round(0.5 * (rng[0] + rng[1]) * 1e-3, 4)
         if key not in cache:
             cache[key] = _template(result.design, result.polarity, key, half, step_ref, tip_um)
         tx, tz = cache[key]

@@ -11,8 +11,20 @@ from typing import Any
 import numpy as np
 
 from ...model.design import Design, Tolerances
+from .decision import Measured, worst
 
-__all__ = ["CheckResult", "DimpleResult", "LevelledProfile", "SectionFit", "round7"]
+__all__ = [
+    "EXIT",
+    "CheckResult",
+    "DimpleResult",
+    "LevelledProfile",
+    "Section",
+    "SectionFit",
+    "round7",
+]
+
+#: verdict -> exit code (2: nothing was checked)
+EXIT = {"pass": 0, "fail": 1, "inconclusive": 3}
 
 
 def round7(v: float, digits: int = 7) -> float:
@@ -39,6 +51,38 @@ class SectionFit:
 
 
 @dataclass
+class Section:
+    """What one line determines of one dimple (mm): the traced circle's radius ``R_f`` and
+    centre height ``zc_f`` above the land with their covariance (fit, levelling, lateral
+    scale), the tip offset ``t`` (R = sqrt(R_f^2 + e^2) + t, c = zc_f + t) and its
+    uncertainty. The line's distance e from the apex is what it does not show."""
+
+    x0: float
+    R_f: float
+    zc_f: float
+    cov: np.ndarray  # (2, 2) of (R_f, zc_f)
+    budget_R: dict[str, float]  # standard uncertainty of R_f by source
+    budget_zc: dict[str, float]
+    t: float
+    u_t: float
+    u_x0: float
+    n_eff: float
+    #: change of (R_f, zc_f, x0) per unit relative error of the lateral scale
+    d_lateral: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def radius(self, e: float) -> float:
+        return math.sqrt(self.R_f**2 + e * e) + self.t
+
+    def sag(self, e: float) -> float:
+        return math.sqrt(self.R_f**2 + e * e) - self.zc_f
+
+    @property
+    def c(self) -> float:
+        """Height of the sphere centre above the land (R - sag), whatever e is."""
+        return self.zc_f + self.t
+
+
+@dataclass
 class LevelledProfile:
     """The scan as the check saw it, for the report."""
 
@@ -56,6 +100,7 @@ class DimpleResult:
     verdict: str = "pass"
     reasons: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    settle: str | None = None
     radius_mm: float | None = None
     sag_um: float | None = None
     width_mm: float | None = None
@@ -66,30 +111,43 @@ class DimpleResult:
     sag_dev_um: float | None = None
     section_radius_mm: float | None = None
     section_sag_um: float | None = None
-    apex_offset_mm: float = 0.0
-    own_offset_mm: float = 0.0
+    apex_offset_um: float | None = None
+    apex_offset_range_um: list[float] | None = None
     lattice_n: int | None = None
-    lattice_error_um: float | None = None
+    position_um: float | None = None
     lighting_deg: float | None = None
     points: int = 0
     outliers: int = 0
     missing: bool = False
-    # for the report (not in JSON)
+    y_mm: float | None = None
+    scans: list[int] = field(default_factory=list)
+    quantities: dict[str, Measured] = field(default_factory=dict)
+    # for the report and the combination of scans (not in JSON)
     _fit: SectionFit | None = field(default=None, repr=False)
+    _section: Section | None = field(default=None, repr=False)
 
     def fail(self, reason: str) -> None:
+        """A fault proven without a measured value (missing, not a cap, ...)."""
         self.verdict = "fail"
         self.reasons.append(reason)
+
+    def judge(self) -> None:
+        """The dimple's verdict from its quantities (a proven fault stays)."""
+        verdicts = [q.verdict for q in self.quantities.values()]
+        if self.verdict != "fail":
+            self.verdict = worst(verdicts) if verdicts else self.verdict
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):
-            if f.name.startswith("_"):
+            if f.name.startswith("_") or f.name == "quantities":
                 continue
             v = getattr(self, f.name)
             out[f.name] = (
                 round7(v) if isinstance(v, float) else (list(v) if isinstance(v, list) else v)
             )
+        for name, q in self.quantities.items():
+            out[name] = q.to_json()
         return out
 
 
@@ -107,24 +165,28 @@ class CheckResult:
     reasons: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     skipped: list[dict[str, Any]] = field(default_factory=list)
+    uncertainty: dict[str, Any] = field(default_factory=dict)
+    kind: str = "line"
     _profile: LevelledProfile | None = field(default=None, repr=False)
 
     @property
     def checked_nothing(self) -> bool:
         """The scan crosses no whole dimple: nothing of the part was verified."""
-        return not self.dimples
+        return not [d for d in self.dimples if not d.missing]
 
     @property
     def exit_code(self) -> int:
-        """0 pass, 1 a dimple out of tolerance, 2 a scan that crosses no dimple (wrong input)."""
+        """0 pass, 1 a dimple proven out of tolerance, 3 inconclusive (none proven out, some
+        not proven in), 2 a scan that crosses no dimple (wrong input)."""
         if self.checked_nothing:
             return 2
-        return 0 if self.verdict == "pass" else 1
+        return EXIT.get(self.verdict, 1)
 
     def to_json(self) -> dict[str, Any]:
         cap = self.design.cap
         return {
             "verdict": self.verdict,
+            "kind": self.kind,
             "reasons": self.reasons,
             "design": {
                 "name": self.design.name,
@@ -136,11 +198,16 @@ class CheckResult:
             "polarity": self.polarity,
             "polarity_source": self.polarity_source,
             "tolerances": dataclasses.asdict(self.tolerances),
+            "uncertainty": self.uncertainty,
+            "apex_tol_um": self.uncertainty.get("apex_tol_um"),
             "dimples": [d.to_json() for d in self.dimples],
-            "pitch_mm": [p["pitch_mm"] for p in self.pitch.get("pairs", [])],
-            "pitch": self.pitch,
+            "pitch": _jsonable(self.pitch),
             "leveling": self.leveling,
             "scan": self.scan,
             "skipped": self.skipped,
             "notes": self.notes,
         }
+
+
+def _jsonable(d: dict[str, Any]) -> dict[str, Any]:
+    return {k: (v.to_json() if isinstance(v, Measured) else v) for k, v in d.items()}
