@@ -19,117 +19,6 @@ from substrate.pipeline.stages import stage_centers, stage_profiles
 DATA = Path(__file__).parents[1] / "data" / "scan-samples"
 
 
-# -- the independent generator ----------------------------------------------------------
-def cap70(d_mm):
-    """Sphere radius and sag of a 70 deg cap of rim diameter d (the presets' caps)."""
-    R = d_mm / 2 / math.sin(math.radians(35))
-    return R, R * (1 - math.cos(math.radians(35)))
-
-
-def trace_um(x, centres, *, R, a, polarity, e=0.0, tip_um=0.0, radii=None, rims=None):
-    """Height (um) a stylus of tip radius r records over spherical caps on a flat land.
-
-    Each cap: sphere radius R, rim radius a, centre at ``centres``; the line passes ``e``
-    from the apexes. The trace is the maximum over every contact the ball can make: the land
-    where the line is outside a cap, each rim point, and the arc offset by r (concave: the
-    sphere of radius R - r; convex: R + r).
-    """
-    r = tip_um * 1e-3
-    x = np.asarray(x, float)
-    sgn = 1.0 if polarity == "master" else -1.0
-    covered = np.zeros(len(x), bool)
-    best = np.full(len(x), -np.inf)
-    for i, c in enumerate(centres):
-        Ri = radii[i] if radii is not None else R
-        ai = rims[i] if rims is not None else a
-        if ai <= e:
-            continue
-        zc = math.sqrt(Ri * Ri - ai * ai)  # sphere centre to rim plane, R - h
-        Rs, As = math.sqrt(Ri * Ri - e * e), math.sqrt(ai * ai - e * e)
-        dx = x - c
-        covered |= np.abs(dx) < As
-        Rt = Rs + sgn * r  # the ball centre runs on this circle
-        lim = As * Rt / Rs
-        ok = np.abs(dx) <= lim
-        arc = np.full(len(x), -np.inf)
-        root = np.sqrt(np.clip(Rt * Rt - dx[ok] ** 2, 0, None))
-        arc[ok] = (root - zc - r) if sgn > 0 else (zc - root - r)
-        best = np.maximum(best, arc)
-        for edge in (c - As, c + As):  # rim points at the land level
-            d = np.abs(x - edge)
-            near = d <= r
-            pt = np.full(len(x), -np.inf)
-            pt[near] = np.sqrt(r * r - d[near] ** 2) - r
-            best = np.maximum(best, pt)
-    land = np.where(covered, -np.inf, 0.0)
-    return np.maximum(best, land) * 1e3
-
-
-def synth(
-    design_d=1.0,
-    pitch=1.05,
-    n=5,
-    *,
-    polarity="substrate",
-    step=0.5e-3,
-    x_start=0.0,
-    lead=0.25,
-    tilt_um_per_mm=0.0,
-    offset_um=0.0,
-    noise_um=0.0,
-    tip_um=0.0,
-    e=0.0,
-    radii=None,
-    rims=None,
-    seed=1,
-    shifts=None,
-):
-    R, h = cap70(design_d)
-    a = design_d / 2
-    length = 2 * lead + (n - 1) * pitch + design_d
-    x = x_start + np.arange(0, length, step)
-    centres = x_start + lead + a + np.arange(n) * pitch
-    if shifts is not None:
-        centres = centres + np.asarray(shifts)
-    z = trace_um(
-        x, centres, R=R, a=a, polarity=polarity, e=e, tip_um=tip_um, radii=radii, rims=rims
-    )
-    rng = np.random.default_rng(seed)
-    z = z + tilt_um_per_mm * (x - x_start) + offset_um + noise_um * rng.standard_normal(len(x))
-    return x, z, centres
-
-
-def write_kla(path, x, z):
-    """Headerless KLA P-series text: x in mm, z in um."""
-    path.write_text("".join(f"{a:.7f}\t{b:.5f}\n" for a, b in zip(x, z, strict=True)))
-    return path
-
-
-def write_semicolon(path, x, z):
-    """A spreadsheet export: semicolons, decimal commas, units in the header."""
-    rows = "".join(f"{a * 1e3:.4f};{b:.5f}\n".replace(".", ",") for a, b in zip(x, z, strict=True))
-    path.write_bytes(
-        ("Lateral [µm];Height [µm]\r\n" + rows.replace("\n", "\r\n")).encode("latin-1")
-    )
-    return path
-
-
-def write_dektak(path, x, z, *, tip_um):
-    """A Dektak Vision64 CSV: the real export's header with this scan's Length, Resolution
-    and stylus; the lateral column rounded to 0.1 um as the instrument does."""
-    head = (DATA / "dektak-1.csv").read_bytes().decode("latin-1").split("Scan Data")[0]
-    n = len(x)
-    length_um = (x[1] - x[0]) * n * 1e3
-    head = head.replace("Length,1500.0 um", f"Length,{length_um:.1f} um")
-    head = head.replace("Resolution,0.156 um/sample", f"Resolution,{length_um / n:.3f} um/sample")
-    head = head.replace("Radius: 2.5 \xb5m", f"Radius: {tip_um:g} \xb5m")
-    rows = "".join(f"{(a - x[0]) * 1e3:.1f},{b:.5f},,\r\n" for a, b in zip(x, z, strict=True))
-    path.write_bytes(
-        (head + "Scan Data\r\r\nLateral um,Raw Micrometer,\r\n" + rows + "\r\r\n").encode("latin-1")
-    )
-    return path
-
-
 def design1(**kw):
     return preset("1.0mm").replace(**kw) if kw else preset("1.0mm")
 
@@ -175,10 +64,12 @@ PERTURB = {
 
 @pytest.mark.parametrize("polarity", ["substrate", "master"])
 @pytest.mark.parametrize("case", list(PERTURB))
-def test_synthetic_scans_pass_with_the_true_shape(case, polarity, tmp_path, capsys, design_file):
+def test_synthetic_scans_pass_with_the_true_shape(
+    kit, case, polarity, tmp_path, capsys, design_file
+):
     kw = PERTURB[case]
-    x, z, centres = synth(polarity=polarity, **kw)
-    p = write_kla(tmp_path / "scan.txt", x, z)
+    x, z, centres = kit.synth(polarity=polarity, **kw)
+    p = kit.write_kla(tmp_path / "scan.txt", x, z)
     extra = ["--tip-radius-um", str(kw["tip_um"])] if kw.get("tip_um") else []
     code, res = run(p, design_file, *extra, capsys=capsys)
     # 60 um off the apexes (beyond the 20 um apex tolerance) a nominal part cannot be told
@@ -186,7 +77,7 @@ def test_synthetic_scans_pass_with_the_true_shape(case, polarity, tmp_path, caps
     expect = ("inconclusive", 3) if case == "off apex" else ("pass", 0)
     assert (res["verdict"], code) == expect, res["reasons"]
     assert res["polarity"] == polarity
-    R, h = cap70(1.0)
+    R, h = kit.cap70(1.0)
     assert_truth(res, R, h * 1e3, sag_tol_um=2.0 if kw.get("e", 0) > 0.02 else 0.5)
     xs = [d["x_mm"] for d in res["dimples"]]
     assert xs == pytest.approx(list(centres), abs=2e-4)  # positions in the scan's own frame
@@ -202,26 +93,26 @@ def test_synthetic_scans_pass_with_the_true_shape(case, polarity, tmp_path, caps
         assert res["leveling"]["method"] == "land"
 
 
-def test_larger_preset_and_dektak_file_with_its_stylus(tmp_path, capsys):
+def test_larger_preset_and_dektak_file_with_its_stylus(kit, tmp_path, capsys):
     d = preset("2.3mm")
     dp = d.save(tmp_path / "d.toml")
-    x, z, _ = synth(2.3, 2.4, n=3, step=0.25e-3, tip_um=5.0, tilt_um_per_mm=3.0, noise_um=0.02)
-    p = write_dektak(tmp_path / "scan.csv", x, z, tip_um=5.0)
+    x, z, _ = kit.synth(2.3, 2.4, n=3, step=0.25e-3, tip_um=5.0, tilt_um_per_mm=3.0, noise_um=0.02)
+    p = kit.write_dektak(tmp_path / "scan.csv", x, z, tip_um=5.0)
     code, res = run(p, dp, capsys=capsys)
     assert code == 0, res["reasons"]
     assert res["scan"]["format"] == "dektak-csv" and res["scan"]["tip_radius_um"] == 5.0
     assert res["scan"]["tip_radius_source"] == "file"
-    R, h = cap70(2.3)
+    R, h = kit.cap70(2.3)
     assert_truth(res, R, h * 1e3)
 
 
-def test_uncorrected_tip_biases_the_radius(design_file, tmp_path, capsys):
+def test_uncorrected_tip_biases_the_radius(kit, design_file, tmp_path, capsys):
     """Leaving out the tip radius must show: a 12.5 um tip makes R 1.4 % small on a substrate."""
-    x, z, _ = synth(tip_um=12.5)
-    p = write_kla(tmp_path / "scan.txt", x, z)
+    x, z, _ = kit.synth(tip_um=12.5)
+    p = kit.write_kla(tmp_path / "scan.txt", x, z)
     code, res = run(p, design_file, capsys=capsys)
     assert code == 1
-    R = cap70(1.0)[0]
+    R = kit.cap70(1.0)[0]
     assert all(
         d["section_radius_mm"] == pytest.approx(R - 12.5e-3, abs=2e-4) for d in res["dimples"]
     )
@@ -231,16 +122,18 @@ def test_uncorrected_tip_biases_the_radius(design_file, tmp_path, capsys):
 
 # -- failures must be found and named ------------------------------------------------------
 @pytest.mark.parametrize("variant", ["same rim, flatter sphere", "same sphere, smaller rim"])
-def test_five_percent_shallow_dimple_fails_and_is_named(variant, design_file, tmp_path, capsys):
-    R, h = cap70(1.0)
+def test_five_percent_shallow_dimple_fails_and_is_named(
+    kit, variant, design_file, tmp_path, capsys
+):
+    R, h = kit.cap70(1.0)
     hs = 0.95 * h
     radii, rims = [R] * 5, [0.5] * 5
     if variant.startswith("same rim"):
         radii[2] = (0.25 + hs * hs) / (2 * hs)
     else:
         rims[2] = math.sqrt(2 * R * hs - hs * hs)
-    x, z, centres = synth(radii=radii, rims=rims, noise_um=0.05, tilt_um_per_mm=2.0)
-    p = write_semicolon(tmp_path / "scan.csv", x, z)
+    x, z, centres = kit.synth(radii=radii, rims=rims, noise_um=0.05, tilt_um_per_mm=2.0)
+    p = kit.write_semicolon(tmp_path / "scan.csv", x, z)
     code, res = run(p, design_file, capsys=capsys)
     assert code == 1 and res["verdict"] == "fail"
     bad = [d for d in res["dimples"] if d["verdict"] == "fail"]
@@ -254,37 +147,38 @@ def test_five_percent_shallow_dimple_fails_and_is_named(variant, design_file, tm
     assert len(good) == 4
 
 
-def test_pitch_error_and_missing_dimple(design_file, tmp_path, capsys):
+def test_pitch_error_and_missing_dimple(kit, design_file, tmp_path, capsys):
     """A displaced dimple fails on its own position error; its neighbours do not."""
-    x, z, centres = synth(n=6, shifts=[0, 0, 0, 0.008, 0, 0])
-    code, res = run(write_kla(tmp_path / "a.txt", x, z), design_file, capsys=capsys)
+    x, z, centres = kit.synth(n=6, shifts=[0, 0, 0, 0.008, 0, 0])
+    code, res = run(kit.write_kla(tmp_path / "a.txt", x, z), design_file, capsys=capsys)
     assert code == 1
     fails = {d["index"] for d in res["dimples"] if d["verdict"] == "fail"}
     assert fails == {3}
     d3 = res["dimples"][3]
     assert d3["position_um"]["value"] == pytest.approx(8.0, abs=1.0)
     assert d3["position_um"]["verdict"] == "fail" and "lattice site" in " ".join(d3["reasons"])
-    R, h = cap70(1.0)
+    R, h = kit.cap70(1.0)
     rims = [0.5, 0.5, 0.0, 0.5, 0.5]  # the middle one never formed: flat land
-    x, z, centres = synth(rims=rims)
-    code, res = run(write_kla(tmp_path / "b.txt", x, z), design_file, capsys=capsys)
+    x, z, centres = kit.synth(rims=rims)
+    code, res = run(kit.write_kla(tmp_path / "b.txt", x, z), design_file, capsys=capsys)
     assert code == 1
     miss = [d for d in res["dimples"] if d["missing"]]
     assert len(miss) == 1 and miss[0]["x_mm"] == pytest.approx(centres[2], abs=1e-3)
     assert "no dimple" in miss[0]["reasons"][0]
 
 
-def test_wrong_polarity_is_named(design_file, tmp_path, capsys):
-    x, z, _ = synth(polarity="master")
+def test_wrong_polarity_is_named(kit, design_file, tmp_path, capsys):
+    x, z, _ = kit.synth(polarity="master")
     code, res = run(
-        write_kla(tmp_path / "m.txt", x, z), design_file, "--polarity", "substrate", capsys=capsys
+        kit.write_kla(tmp_path / "m.txt", x, z), design_file, "--polarity", "substrate",
+        capsys=capsys,
     )
     assert code == 1 and any("--polarity" in r for r in res["reasons"])
 
 
 # -- robustness -------------------------------------------------------------------------------
-def test_debris_and_dropouts_do_not_break_the_fits(design_file, tmp_path, capsys):
-    x, z, c = synth(n=5, noise_um=0.05, lead=0.4)
+def test_debris_and_dropouts_do_not_break_the_fits(kit, design_file, tmp_path, capsys):
+    x, z, c = kit.synth(n=5, noise_um=0.05, lead=0.4)
     z = z + 6.0 * np.exp(-(((x - 0.2) / 0.012) ** 2))  # a particle on the leading land
     z = z + 3.0 * np.exp(-(((x - (c[1] + 0.525)) / 0.008) ** 2))  # one on the land between
     near_rim = (x > c[2] + 0.455) & (x < c[2] + 0.47)
@@ -297,16 +191,16 @@ def test_debris_and_dropouts_do_not_break_the_fits(design_file, tmp_path, capsys
     p.write_text("x_mm\tz_um\n" + "".join(f"{a:.7f}\t{b:.5f}\n" for a, b in zip(x, z, strict=True)))
     code, res = run(p, design_file, capsys=capsys)
     assert code == 0, res["reasons"]
-    R, h = cap70(1.0)
+    R, h = kit.cap70(1.0)
     assert_truth(res, R, h * 1e3)
     assert res["leveling"]["land_outliers"] > 0
     assert "dropouts" in " ".join(res["scan"]["notes"])
 
 
-def test_scan_crossing_no_whole_dimple_says_so(design_file, tmp_path, capsys):
-    x, z, c = synth(n=2)
+def test_scan_crossing_no_whole_dimple_says_so(kit, design_file, tmp_path, capsys):
+    x, z, c = kit.synth(n=2)
     m = x < c[0] + 0.3
-    code, res = run(write_kla(tmp_path / "p.txt", x[m], z[m]), design_file, capsys=capsys)
+    code, res = run(kit.write_kla(tmp_path / "p.txt", x[m], z[m]), design_file, capsys=capsys)
     # nothing of the part was verified: the input does not fit the check (exit 2, not a pass
     # or a fail)
     assert code == 2 and res["dimples"] == [] and res["verdict"] == "fail"
@@ -317,12 +211,12 @@ def test_scan_crossing_no_whole_dimple_says_so(design_file, tmp_path, capsys):
 
 
 # -- tolerances from the command line and the design file ---------------------------------------
-def test_tolerance_overrides(tmp_path, capsys):
-    R, h = cap70(1.0)
+def test_tolerance_overrides(kit, tmp_path, capsys):
+    R, h = kit.cap70(1.0)
     hs = 0.95 * h
     radii = [R, (0.25 + hs * hs) / (2 * hs), R]
-    x, z, _ = synth(n=3, radii=radii)
-    p = write_kla(tmp_path / "s.txt", x, z)
+    x, z, _ = kit.synth(n=3, radii=radii)
+    p = kit.write_kla(tmp_path / "s.txt", x, z)
     d = preset("1.0mm")
     dp = d.save(tmp_path / "d.toml")
     assert main(["check", str(p), "--design", str(dp)]) == 1
@@ -373,7 +267,7 @@ def built(tmp_path, polarity):
 
 
 @pytest.mark.parametrize("polarity", ["master", "substrate"])
-def test_scans_of_a_built_design(polarity, tmp_path, capsys):
+def test_scans_of_a_built_design(kit, polarity, tmp_path, capsys):
     from substrate.model.surface import surface_height
 
     d, manifest, ctx = built(tmp_path, polarity)
@@ -388,7 +282,7 @@ def test_scans_of_a_built_design(polarity, tmp_path, capsys):
         pts = mid + s[:, None] * u + off * nrm
         z_um = (surface_height(d, pts[:, 0], pts[:, 1], polarity) - d.base_thickness_mm) * 1e3
         z_um = z_um + 4.0 * s + 0.03 * rng.standard_normal(len(s))
-        p = write_semicolon(tmp_path / f"scan_{ang:g}_{off:g}.csv", s + 3.0, z_um)
+        p = kit.write_semicolon(tmp_path / f"scan_{ang:g}_{off:g}.csv", s + 3.0, z_um)
         code, res = run(
             p, manifest if ang == 0 else manifest.parent, capsys=capsys
         )  # or its folder
@@ -406,13 +300,13 @@ def test_scans_of_a_built_design(polarity, tmp_path, capsys):
 
 
 # -- output -----------------------------------------------------------------------------------
-def test_json_schema_and_report_png(design_file, tmp_path, capsys):
+def test_json_schema_and_report_png(kit, design_file, tmp_path, capsys):
     import matplotlib.image as mpimg
 
-    x, z, _ = synth(n=3, noise_um=0.05)
+    x, z, _ = kit.synth(n=3, noise_um=0.05)
     png = tmp_path / "r.png"
     code, res = run(
-        write_kla(tmp_path / "s.txt", x, z), design_file, "--report", str(png), capsys=capsys
+        kit.write_kla(tmp_path / "s.txt", x, z), design_file, "--report", str(png), capsys=capsys
     )
     assert code == 0
     assert {"verdict", "dimples", "pitch", "leveling", "scan", "apex_tol_um"} <= set(res)

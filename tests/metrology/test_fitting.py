@@ -35,11 +35,36 @@ def test_circle_fits_recover_the_arc_despite_outliers():
     z[[100, 400, 650]] += [0.01, -0.02, 0.015]  # debris and dropouts
     x0, zc, r = kasa(x, z)
     assert (x0, zc, r) == pytest.approx((X0, ZC, R), abs=2e-4)
-    x0, zc, r, res, inl = circle_fit(x, z, (x0, zc, r))
-    assert (x0, zc, r) == pytest.approx((X0, ZC, R), abs=1e-9)
-    assert np.flatnonzero(~inl).tolist() == [100, 400, 650]
-    assert np.max(np.abs(res[inl])) < 1e-9
+    f = circle_fit(x, z, (x0, zc, r))
+    assert (f.x0, f.zc, f.R) == pytest.approx((X0, ZC, R), abs=1e-9)
+    assert np.flatnonzero(~f.inl).tolist() == [100, 400, 650]
+    assert np.max(np.abs(f.res[f.inl])) < 1e-9
     assert kasa(x[:2], z[:2]) is None
+
+
+def test_circle_fit_covariance_matches_the_scatter_of_repeated_fits():
+    """The fit's covariance against the spread of 300 fits of noisy copies (white noise)."""
+    x = np.linspace(X0 - 0.4, X0 + 0.4, 401)
+    rng = np.random.default_rng(5)
+    fits = [circle_fit(x, arc(x) + 2e-4 * rng.standard_normal(len(x)), (X0, ZC, R))
+            for _ in range(300)]
+    got = np.array([(f.x0, f.zc, f.R) for f in fits])
+    sd = got.std(axis=0)
+    claimed = np.sqrt(np.mean([np.diag(f.cov) for f in fits], axis=0))
+    assert claimed == pytest.approx(sd, rel=0.2)
+    # R and the centre height move together: the sag they give is known far better
+    sag = got[:, 2] - got[:, 1]
+    assert sag.std() < 0.3 * sd[2]
+
+
+def test_circle_fit_lateral_sensitivity_is_the_change_a_stretched_x_makes():
+    x = np.linspace(X0 - 0.4, X0 + 0.4, 801)
+    lam = 1e-3
+    stretched = X0 + (x - X0) * (1 + lam)  # the part's true positions of the samples
+    f0 = circle_fit(x, arc(x), (X0, ZC, R))
+    f1 = circle_fit(x, arc(stretched), (X0, ZC, R))
+    change = np.array([f1.x0 - f0.x0, f1.zc - f0.zc, f1.R - f0.R])
+    assert change == pytest.approx(f0.d_lateral * lam, rel=0.02, abs=1e-9)
 
 
 def test_robust_line_and_levelling_ignore_debris():

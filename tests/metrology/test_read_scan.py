@@ -22,7 +22,8 @@ def _write(tmp_path, name, text, encoding="utf-8"):
 
 # -- the registry -------------------------------------------------------------------------------
 def test_every_reader_has_the_protocol_and_the_real_files_go_to_the_right_one():
-    assert [r.format for r in scan.READERS] == ["dektak-csv", "text", "xyz-text", "surfacetopography"]
+    formats = [r.format for r in scan.READERS]
+    assert formats == ["dektak-csv", "text", "xyz-text", "surfacetopography"]
     for r in scan.READERS:
         assert callable(r.matches) and callable(r.read)
     expected = {

@@ -1,0 +1,131 @@
+"""What the metrology tests share: an independent generator of line scans (circle arcs from
+R and centre, the analytic trace of a ball-tipped stylus, tilt, noise, apex offset) and the
+file writers of the instruments' text formats, as the fixture ``kit``."""
+
+import math
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+DATA = Path(__file__).parents[1] / "data" / "scan-samples"
+
+
+def cap70(d_mm):
+    """Sphere radius and sag of a 70 deg cap of rim diameter d (the presets' caps)."""
+    R = d_mm / 2 / math.sin(math.radians(35))
+    return R, R * (1 - math.cos(math.radians(35)))
+
+
+def trace_um(x, centres, *, R, a, polarity, e=0.0, tip_um=0.0, radii=None, rims=None):
+    """Height (um) a stylus of tip radius r records over spherical caps on a flat land.
+
+    Each cap: sphere radius R, rim radius a, centre at ``centres``; the line passes ``e``
+    from the apexes. The trace is the maximum over every contact the ball can make: the land
+    where the line is outside a cap, each rim point, and the arc offset by r (concave: the
+    sphere of radius R - r; convex: R + r).
+    """
+    r = tip_um * 1e-3
+    x = np.asarray(x, float)
+    sgn = 1.0 if polarity == "master" else -1.0
+    covered = np.zeros(len(x), bool)
+    best = np.full(len(x), -np.inf)
+    for i, c in enumerate(centres):
+        Ri = radii[i] if radii is not None else R
+        ai = rims[i] if rims is not None else a
+        if ai <= e:
+            continue
+        zc = math.sqrt(Ri * Ri - ai * ai)  # sphere centre to rim plane, R - h
+        Rs, As = math.sqrt(Ri * Ri - e * e), math.sqrt(ai * ai - e * e)
+        dx = x - c
+        covered |= np.abs(dx) < As
+        Rt = Rs + sgn * r  # the ball centre runs on this circle
+        lim = As * Rt / Rs
+        ok = np.abs(dx) <= lim
+        arc = np.full(len(x), -np.inf)
+        root = np.sqrt(np.clip(Rt * Rt - dx[ok] ** 2, 0, None))
+        arc[ok] = (root - zc - r) if sgn > 0 else (zc - root - r)
+        best = np.maximum(best, arc)
+        for edge in (c - As, c + As):  # rim points at the land level
+            d = np.abs(x - edge)
+            near = d <= r
+            pt = np.full(len(x), -np.inf)
+            pt[near] = np.sqrt(r * r - d[near] ** 2) - r
+            best = np.maximum(best, pt)
+    land = np.where(covered, -np.inf, 0.0)
+    return np.maximum(best, land) * 1e3
+
+
+def synth(
+    design_d=1.0,
+    pitch=1.05,
+    n=5,
+    *,
+    polarity="substrate",
+    step=0.5e-3,
+    x_start=0.0,
+    lead=0.25,
+    tilt_um_per_mm=0.0,
+    offset_um=0.0,
+    noise_um=0.0,
+    tip_um=0.0,
+    e=0.0,
+    radii=None,
+    rims=None,
+    seed=1,
+    shifts=None,
+):
+    R, h = cap70(design_d)
+    a = design_d / 2
+    length = 2 * lead + (n - 1) * pitch + design_d
+    x = x_start + np.arange(0, length, step)
+    centres = x_start + lead + a + np.arange(n) * pitch
+    if shifts is not None:
+        centres = centres + np.asarray(shifts)
+    z = trace_um(
+        x, centres, R=R, a=a, polarity=polarity, e=e, tip_um=tip_um, radii=radii, rims=rims
+    )
+    rng = np.random.default_rng(seed)
+    z = z + tilt_um_per_mm * (x - x_start) + offset_um + noise_um * rng.standard_normal(len(x))
+    return x, z, centres
+
+
+def write_kla(path, x, z):
+    """Headerless KLA P-series text: x in mm, z in um."""
+    path.write_text("".join(f"{a:.7f}\t{b:.5f}\n" for a, b in zip(x, z, strict=True)))
+    return path
+
+
+def write_semicolon(path, x, z):
+    """A spreadsheet export: semicolons, decimal commas, units in the header."""
+    rows = "".join(f"{a * 1e3:.4f};{b:.5f}\n".replace(".", ",") for a, b in zip(x, z, strict=True))
+    path.write_bytes(
+        ("Lateral [µm];Height [µm]\r\n" + rows.replace("\n", "\r\n")).encode("latin-1")
+    )
+    return path
+
+
+def write_dektak(path, x, z, *, tip_um):
+    """A Dektak Vision64 CSV: the real export's header with this scan's Length, Resolution
+    and stylus; the lateral column rounded to 0.1 um as the instrument does."""
+    head = (DATA / "dektak-1.csv").read_bytes().decode("latin-1").split("Scan Data")[0]
+    n = len(x)
+    length_um = (x[1] - x[0]) * n * 1e3
+    head = head.replace("Length,1500.0 um", f"Length,{length_um:.1f} um")
+    head = head.replace("Resolution,0.156 um/sample", f"Resolution,{length_um / n:.3f} um/sample")
+    head = head.replace("Radius: 2.5 \xb5m", f"Radius: {tip_um:g} \xb5m")
+    rows = "".join(f"{(a - x[0]) * 1e3:.1f},{b:.5f},,\r\n" for a, b in zip(x, z, strict=True))
+    path.write_bytes(
+        (head + "Scan Data\r\r\nLateral um,Raw Micrometer,\r\n" + rows + "\r\r\n").encode("latin-1")
+    )
+    return path
+
+
+
+@pytest.fixture(scope="session")
+def kit():
+    """The generator and writers: cap70, trace_um, synth, write_kla, write_semicolon,
+    write_dektak."""
+    return SimpleNamespace(cap70=cap70, trace_um=trace_um, synth=synth, write_kla=write_kla,
+                           write_semicolon=write_semicolon, write_dektak=write_dektak)
