@@ -22,25 +22,28 @@ def trace_um(x, centres, *, R, a, polarity, e=0.0, tip_um=0.0, radii=None, rims=
     """Height (um) a stylus of tip radius r records over spherical caps on a flat land.
 
     Each cap: sphere radius R, rim radius a, centre at ``centres``; the line passes ``e``
-    from the apexes. The trace is the maximum over every contact the ball can make: the land
-    where the line is outside a cap, each rim point, and the arc offset by r (concave: the
-    sphere of radius R - r; convex: R + r).
+    (one number, or one per cap) from the apexes. The trace is the maximum over every contact
+    the ball can make: the land where the line is outside a cap, each rim point, and the
+    ball rolling on the sphere, its centre on the sphere of radius R - r (concave) or R + r
+    (convex) about the cap's centre, cut by the line's vertical plane.
     """
     r = tip_um * 1e-3
     x = np.asarray(x, float)
     sgn = 1.0 if polarity == "master" else -1.0
     covered = np.zeros(len(x), bool)
     best = np.full(len(x), -np.inf)
+    es = np.broadcast_to(np.abs(np.asarray(e, float)), (len(centres),))
     for i, c in enumerate(centres):
         Ri = radii[i] if radii is not None else R
         ai = rims[i] if rims is not None else a
+        e = float(es[i])
         if ai <= e:
             continue
         zc = math.sqrt(Ri * Ri - ai * ai)  # sphere centre to rim plane, R - h
         Rs, As = math.sqrt(Ri * Ri - e * e), math.sqrt(ai * ai - e * e)
         dx = x - c
         covered |= np.abs(dx) < As
-        Rt = Rs + sgn * r  # the ball centre runs on this circle
+        Rt = math.sqrt((Ri + sgn * r) ** 2 - e * e)  # the ball centre runs on this circle
         lim = As * Rt / Rs
         ok = np.abs(dx) <= lim
         arc = np.full(len(x), -np.inf)
@@ -71,11 +74,16 @@ def synth(
     noise_um=0.0,
     tip_um=0.0,
     e=0.0,
+    e_slope=0.0,
     radii=None,
     rims=None,
     seed=1,
     shifts=None,
+    holes=0,
 ):
+    """A line over ``n`` caps of a design of rim diameter ``design_d`` (mm) at ``pitch``:
+    ``e`` the line's offset from the first apex, changing by ``e_slope`` per mm along the
+    line (a line turned against the row); ``holes`` dropouts (NaN runs of 3 um)."""
     R, h = cap70(design_d)
     a = design_d / 2
     length = 2 * lead + (n - 1) * pitch + design_d
@@ -83,11 +91,14 @@ def synth(
     centres = x_start + lead + a + np.arange(n) * pitch
     if shifts is not None:
         centres = centres + np.asarray(shifts)
+    es = e + e_slope * (centres - centres[0])
     z = trace_um(
-        x, centres, R=R, a=a, polarity=polarity, e=e, tip_um=tip_um, radii=radii, rims=rims
+        x, centres, R=R, a=a, polarity=polarity, e=es, tip_um=tip_um, radii=radii, rims=rims
     )
     rng = np.random.default_rng(seed)
     z = z + tilt_um_per_mm * (x - x_start) + offset_um + noise_um * rng.standard_normal(len(x))
+    for k in rng.integers(0, len(x) - 8, holes):
+        z[k : k + int(3e-3 / step) + 1] = np.nan
     return x, z, centres
 
 

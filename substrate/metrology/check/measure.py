@@ -117,12 +117,13 @@ def land_mask(
 ) -> np.ndarray:
     """Everything outside the candidates' rims (with a guard) and near the envelope."""
     land = np.ones(len(x), bool)
-    # a ball resting on the land touches a convex cap's 35 deg wall 0.32 r before its rim;
-    # over a concave dimple's edge the land is traced to the rim itself
+    # the candidates' extents are those of the traced circles: beside a convex cap that is
+    # where the ball leaves the land; over a concave dimple the ball rolls on the rim edge
+    # for about r sag / a before the traced circle begins, below the land
     sign = Polarity(design.polarity).sign if polarity is None else Polarity(polarity).sign
     guard = (
         FIT.land_guard_frac * design.cap.rim_radius_mm
-        + (FIT.land_guard_tips * r_tip if sign > 0 else 0.0)
+        + (FIT.land_guard_tips * r_tip if sign < 0 else 0.0)
         + 2 * step
     )
     for c in cands:

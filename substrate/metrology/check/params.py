@@ -30,7 +30,7 @@ class FitModel:
     rim_band_steps: float = 3.0
     #: the land starts this fraction of the half chord beyond a rim ...
     land_guard_frac: float = 0.02
-    #: ... and, beside a convex cap, this many tip radii further (where the ball leaves it)
+    #: ... and, beside a concave dimple, this many tip radii further (the ball on the rim)
     land_guard_tips: float = 0.4
     #: steepest tilt of a mounted part expected (20 um/mm, 1.1 deg), for the rough envelope
     max_tilt: float = 0.02
