@@ -77,12 +77,17 @@ def _base_offsets(lm: LineMeasurement, g: LineGeometry, x_first: float) -> np.nd
     return np.array(out)
 
 
+Fixed = list[dict[int, tuple[float, float]]]
+Pair = tuple[int, int, int, int]
+
+
 def _crossings(lms: list[LineMeasurement], geos: list[LineGeometry | None], u_stage: float
-               ) -> tuple[list[dict[int, tuple[float, float]]], list[tuple[int, int, int, int]]]:
-    """Per scan: fitted index -> (signed offset, U) fixed by crossings; and the pairs
-    (scan a, index a, scan b, index b) that are one dimple."""
-    fixed: list[dict[int, tuple[float, float]]] = [{} for _ in lms]
+               ) -> tuple[Fixed, list[Pair], dict[tuple[int, int], np.ndarray]]:
+    """Per scan: fitted index -> (signed offset, U) fixed by crossings; the pairs
+    (scan a, index a, scan b, index b) that are one dimple; and (scan, index) -> its centre."""
+    fixed: Fixed = [{} for _ in lms]
     pairs = []
+    centres: dict[tuple[int, int], np.ndarray] = {}
     a_rim = lms[0].design.cap.rim_radius_mm if lms else 0.0
     for a in range(len(lms)):
         for b in range(a + 1, len(lms)):
@@ -109,9 +114,10 @@ def _crossings(lms: list[LineMeasurement], geos: list[LineGeometry | None], u_st
                     U = 2 * math.hypot(u_stage * math.sqrt(2), ux) / sin_g
                     fixed[a][i], fixed[b][j] = (ea, U), (eb, U)
                     pairs.append((a, i, b, j))
+                    centres[(a, i)] = centres[(b, j)] = c
                     da.notes.append(f"crossed by scan {b} too: its offset is fixed there")
                     db.notes.append(f"crossed by scan {a} too: its offset is fixed there")
-    return fixed, pairs
+    return fixed, pairs, centres
 
 
 def _merge(ds: list[DimpleResult]) -> DimpleResult:
@@ -153,7 +159,7 @@ def check_lines(lms: list[LineMeasurement], geos: list[LineGeometry | None],
                 design: Design) -> tuple[CheckResult, list[CheckResult]]:
     """(the part's combined result, each scan's own result)."""
     opts = lms[0].opts
-    fixed, pairs = _crossings(lms, geos, opts.stage_u_um * 1e-3)
+    fixed, pairs, centres = _crossings(lms, geos, opts.stage_u_um * 1e-3)
     results = []
     for k, (lm, g) in enumerate(zip(lms, geos, strict=True)):
         base = None
@@ -162,11 +168,19 @@ def check_lines(lms: list[LineMeasurement], geos: list[LineGeometry | None],
             if base is None:
                 lm.notes.append("the stated line does not cross the dimples the scan shows "
                                 "at their lattice sites: its position is not used")
+        fitted_ids = {id(d): i for i, d in enumerate(_fitted(lm))}
         r = judge_line(lm, base=base, fixed=fixed[k] or None)
         for d in r.dimples:
             d.scans = [k]
-            if g is not None:
-                d.x_mm, d.y_mm = (float(v) for v in g.point(d.x_mm - float(lm.scan.x_mm[0])))
+            if g is None:
+                continue
+            i = fitted_ids.get(id(d))
+            p = g.point(d.x_mm - float(lm.scan.x_mm[0]))
+            if (k, i) in centres:
+                p = centres[(k, i)]
+            elif base is not None and i is not None:
+                p = p + base[i] * g.normal  # across the line: where its site is
+            d.x_mm, d.y_mm = float(p[0]), float(p[1])
         results.append(r)
     groups: dict[int, list[DimpleResult]] = {}
     owner: dict[int, int] = {}
