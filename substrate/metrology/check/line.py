@@ -143,8 +143,8 @@ def _nothing(scan: Scan, design: Design, tol: Tolerances, opts: CheckOptions,
     prof = LevelledProfile(x=x, z_level_um=np.asarray(scan.z_um, float),
                            land=np.zeros(len(x), bool), sign=1.0, r_tip_mm=0.0)
     lev = {"method": "none", "tilt_um_per_mm": 0.0, "offset_um": 0.0, "land_rms_um": None}
-    return LineMeasurement(scan, design, tol, opts, [], [{"reason": why}], lev,
-                           design.polarity, "design", [], [f"not checked: {why}"], info, prof)
+    return LineMeasurement(scan, design, tol, opts, [], [], lev, design.polarity, "design",
+                           [f"the scan cannot be checked: {why}"], [], info, prof)
 
 
 def _consensus(lm: LineMeasurement, sec_dimples: list[DimpleResult]) -> np.ndarray | None:

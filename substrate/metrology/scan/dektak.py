@@ -56,7 +56,7 @@ def read(path: Path, raw: bytes, **_: Any) -> Scan:
     text = raw.decode("latin-1").replace("\r", "\n")
     col_txt, col_all = _lateral_column(text)
     col_unit = parse_unit(_column_unit(text)) or parse_unit(t.unit)
-    if col_all is None or len(col_all) < n:
+    if col_all is None or len(col_all) < n or not col_txt:
         raise ScanCorrupt(f"{path}: cannot find the lateral column of the Dektak scan data")
     f_col = unit_factor_mm(col_unit or "um")
     col_mm = col_all[:n] * f_col
@@ -129,7 +129,7 @@ def _check_grid(
         k = int(np.argmax(off > allowed))
         raise ScanCorrupt(
             f"{path}: the lateral column leaves the uniform grid by {off.max() * 1e3:.3g} um "
-            f"near point {k} (x = {col_txt[k]}): points are missing"
+            f"near point {k} (x = {col_mm[k] * 1e3:.6g} um): points are missing"
         )
 
 

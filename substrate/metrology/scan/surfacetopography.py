@@ -81,8 +81,9 @@ def _check_zip(path: Path) -> None:
     try:
         with zipfile.ZipFile(path) as zf:
             bad = zf.testzip()
-    except (zipfile.BadZipFile, OSError, EOFError) as e:
-        raise ScanCorrupt(f"{path}: the ZIP container is truncated or damaged ({e})") from None
+    except Exception as e:  # noqa: BLE001 (BadZipFile, zlib.error, EOFError, ...: all damage)
+        msg = (str(e).strip().splitlines() or [type(e).__name__])[0][:80]
+        raise ScanCorrupt(f"{path}: the ZIP container is truncated or damaged ({msg})") from None
     if bad is not None:
         raise ScanCorrupt(
             f"{path}: member {bad!r} of the ZIP container is damaged (CRC mismatch)"
