@@ -73,14 +73,16 @@ def test_two_line_text_with_units_given(tmp_path, capsys, design_file):
 def test_x_in_um_labelled_mm(kit, tmp_path, capsys, design_file):
     x, z, _ = kit.synth()
     p = tmp_path / "um.csv"
-    p.write_text("x [mm],z [um]\n" + "".join(f"{a * 1e3:.4f},{b:.5f}\n" for a, b in zip(x, z)))
+    rows = "".join(f"{a * 1e3:.4f},{b:.5f}\n" for a, b in zip(x, z, strict=True))
+    p.write_text("x [mm],z [um]\n" + rows)
     assert "x unit is wrong" in _one_line_error(capsys, p, "--design", design_file)
 
 
 def test_x_in_nm_labelled_mm_does_not_hang(kit, tmp_path, capsys, design_file):
     x, z, _ = kit.synth()
     p = tmp_path / "nm.csv"
-    p.write_text("x [mm],z [um]\n" + "".join(f"{a * 1e6:.1f},{b:.5f}\n" for a, b in zip(x, z)))
+    rows = "".join(f"{a * 1e6:.1f},{b:.5f}\n" for a, b in zip(x, z, strict=True))
+    p.write_text("x [mm],z [um]\n" + rows)
     assert "x unit is wrong" in _one_line_error(capsys, p, "--design", design_file)
 
 

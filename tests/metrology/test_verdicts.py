@@ -30,7 +30,8 @@ def _scan(kit, tmp_path, preset_name, fmt="kla", tip_um=0.0, **kw):
     if fmt == "dektak":
         kit.write_dektak(p, x, z, tip_um=tip_um)
     elif fmt == "tab":
-        p.write_text("x [mm]\tz [um]\n" + "".join(f"{a:.7f}\t{b:.5f}\n" for a, b in zip(x, z)))
+        rows = "".join(f"{a:.7f}\t{b:.5f}\n" for a, b in zip(x, z, strict=True))
+        p.write_text("x [mm]\tz [um]\n" + rows)
     else:
         kit.write_kla(p, x, z)
     return p, centres
@@ -159,7 +160,7 @@ def test_one_odd_dimple_does_not_move_its_neighbours(kit, tmp_path, capsys, desi
     odd, _ = _scan(kit, tmp_path, "1.0mm", rims=rims, **kw)
     _, res = _check(odd, design_files["1.0mm"], capsys, tip_um=2.5)
     assert _verdicts(res) == "fpppp"
-    for a, b in zip(ref["dimples"][1:], res["dimples"][1:]):  # the land it adds aside
+    for a, b in zip(ref["dimples"][1:], res["dimples"][1:], strict=True):
         assert b["sag_um"]["value"] == pytest.approx(a["sag_um"]["value"], abs=0.005)
         assert b["radius_mm"]["value"] == pytest.approx(a["radius_mm"]["value"], rel=1e-6)
         assert b["sag_um"]["U"] == pytest.approx(a["sag_um"]["U"], rel=0.01)
