@@ -134,9 +134,60 @@ def write_dektak(path, x, z, *, tip_um):
 
 
 
+def areal_map(sites, *, d_mm=1.0, polarity="substrate", x0=0.0, y0=0.0, nx=1500, ny=1400,
+              px=0.002, tilt=(0.0, 0.0), offset_um=0.0, noise_um=0.0, na=None, holes=0,
+              caps=None, seed=0):
+    """Height map (um; [i, j] at x0 + i px, y0 + j px) of 70 deg caps (or ``caps``: site
+    index -> (R, rim radius)) at ``sites`` (mm) on a flat land, tilted (um/mm), noisy, and
+    NaN where an objective of numerical aperture ``na`` sees no light back (surface slope
+    beyond asin(na)) and in ``holes`` random dropout disks."""
+    R0, _ = cap70(d_mm)
+    a0 = d_mm / 2
+    sgn = 1.0 if polarity == "master" else -1.0
+    x = x0 + np.arange(nx) * px
+    y = y0 + np.arange(ny) * px
+    z = np.zeros((nx, ny))
+    lost = np.zeros((nx, ny), bool)
+    for k, (cx, cy) in enumerate(sites):
+        R, a = (caps or {}).get(k, (R0, a0))
+        c = math.sqrt(R * R - a * a)
+        i0, i1 = np.searchsorted(x, [cx - a, cx + a])
+        j0, j1 = np.searchsorted(y, [cy - a, cy + a])
+        if i1 <= i0 or j1 <= j0:
+            continue
+        X, Y = np.meshgrid(x[i0:i1], y[j0:j1], indexing="ij")
+        rho2 = (X - cx) ** 2 + (Y - cy) ** 2
+        inside = rho2 < a * a
+        cap = np.where(inside, np.sqrt(np.clip(R * R - rho2, 0, None)) - c, 0.0)
+        z[i0:i1, j0:j1] += sgn * cap * 1e3
+        if na is not None:
+            lost[i0:i1, j0:j1] |= inside & (np.sqrt(rho2) / R > na)
+    X, Y = np.meshgrid(x - x0, y - y0, indexing="ij")
+    rng = np.random.default_rng(seed)
+    z += tilt[0] * X + tilt[1] * Y + offset_um + noise_um * rng.standard_normal(z.shape)
+    z[lost] = np.nan
+    for _ in range(holes):
+        hx, hy, hr = rng.uniform(x[0], x[-1]), rng.uniform(y[0], y[-1]), rng.uniform(0.005, 0.03)
+        z[np.hypot(X + x0 - hx, Y + y0 - hy) < hr] = np.nan
+    return z
+
+
+def write_xyz(path, z, x0, y0, px, *, header=True):
+    """x, y, z text: x and y in mm, z in um, one point a line (NaN where not measured)."""
+    nx, ny = z.shape
+    X, Y = np.meshgrid(x0 + np.arange(nx) * px, y0 + np.arange(ny) * px, indexing="ij")
+    rows = np.column_stack([X.ravel(), Y.ravel(), z.ravel()])
+    with open(path, "w") as fh:
+        if header:
+            fh.write("x [mm]\ty [mm]\tz [um]\n")
+        np.savetxt(fh, rows, fmt=["%.6f", "%.6f", "%.5f"], delimiter="\t")
+    return path
+
+
 @pytest.fixture(scope="session")
 def kit():
-    """The generator and writers: cap70, trace_um, synth, write_kla, write_semicolon,
-    write_dektak."""
+    """The generators and writers: cap70, trace_um, synth, write_kla, write_semicolon,
+    write_dektak, areal_map, write_xyz."""
     return SimpleNamespace(cap70=cap70, trace_um=trace_um, synth=synth, write_kla=write_kla,
-                           write_semicolon=write_semicolon, write_dektak=write_dektak)
+                           write_semicolon=write_semicolon, write_dektak=write_dektak,
+                           areal_map=areal_map, write_xyz=write_xyz)

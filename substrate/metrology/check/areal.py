@@ -1,11 +1,455 @@
-"""Areal maps checked in 3-D (placeholder while the module is written)."""
+"""Areal maps checked in 3-D, dimple by dimple.
+
+The steps::
+
+    map (NaN: not measured) --block means--> coarse map (a pixel ~ rim radius / 20)
+      -> polarity; robust plane on the coarse map (features and debris clipped)
+      -> deep regions = candidate dimples; cut by the map edge: partial (listed, not judged)
+      -> land = coarse blocks clear of every dimple's rim: the plane again, with its
+         uncertainty
+      -> per dimple, at full resolution: a sphere (centre x, y, height, R) fitted by vertical
+         least squares to the measured points inside the rim band; residual form RMS, PV;
+         measured aperture fraction
+      -> the design's lattice registered to the centres (translation within half a pitch,
+         rotation; the field's pitch from a scale fit), each centre's error from its site
+      -> every quantity value +- U, verdicts by the rule of :mod:`.decision`
+
+Coordinates: a map's own x, y (file offsets and pixel size) are part coordinates unless
+``origin`` (the part position of the map's first point) or ``map_frame="master"`` (the
+master's mirrored file frame, x -> W - x) says otherwise. Non-measured points are normal: a
+70 deg cap's rim slopes of 35 deg are beyond an objective below NA 0.57; the fit uses what
+was measured and its covariance grows as the measured aperture shrinks.
+"""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 
-def check_map(m: Any, design: Any, **kw: Any) -> Any:
-    from ...errors import ScanCorrupt
+from ...model.design import Design, Tolerances
+from ...model.polarity import Polarity
+from ..scan import AreaMap
+from .areal_fit import (
+    algebraic_sphere,
+    block_means,
+    deep_regions,
+    fit_rigid,
+    robust_plane,
+    sphere_fit,
+)
+from .decision import K, measured, worst
+from .fitting import on_apex_run_width
+from .judging import _lighting_measure, settle_hint, summary_reasons
+from .params import DEFAULTS, FIT, CheckOptions
+from .result import CheckResult, DimpleResult, Section
 
-    raise ScanCorrupt(f"{m.source}: areal maps are not checked yet")
+__all__ = ["check_map"]
+
+#: most points a sphere is fitted to (a denser aperture is sampled evenly)
+_FIT_POINTS = 60_000
+#: residual map of a dimple kept for the report, pixels a side at most
+_RESMAP_PX = 160
+
+
+class _Frame:
+    """Map coordinates (mm) <-> part coordinates."""
+
+    def __init__(self, m: AreaMap, design: Design, origin: Any, map_frame: str) -> None:
+        self.x0, self.y0 = (float(origin[0]), float(origin[1])) if origin else (m.x0_mm, m.y0_mm)
+        self.dx, self.dy = m.dx_mm, m.dy_mm
+        self.mirror = map_frame == "master"
+        self.W = float(design.size_mm[0]) if design.size_mm else 0.0
+
+    def x(self, i: np.ndarray | float) -> np.ndarray | float:
+        return self.x0 + np.asarray(i) * self.dx
+
+    def y(self, j: np.ndarray | float) -> np.ndarray | float:
+        return self.y0 + np.asarray(j) * self.dy
+
+    def to_part(self, xy: np.ndarray) -> np.ndarray:
+        xy = np.array(xy, float)
+        if self.mirror:
+            xy[..., 0] = self.W - xy[..., 0]
+        return xy
+
+    to_map = to_part  # the mirror is its own inverse
+
+
+def _rough_land(zc: np.ndarray, XY: np.ndarray) -> np.ndarray:
+    """A first land plane from the coarse map's flat blocks: the caps' slopes are
+    symmetric about their axes, so the median slope is the tilt, and the land is where the
+    slope is the tilt (a cap is that flat only within 1 % of its radius of its apex)."""
+    fin = np.isfinite(zc)
+    if zc.shape[0] < 3 or zc.shape[1] < 3 or fin.sum() < 8:
+        return np.array([float(np.nanmedian(zc)) if fin.any() else 0.0, 0, 0, 0, 0])
+    hx = float(XY[0, 1, 0] - XY[0, 0, 0])
+    hy = float(XY[1, 0, 1] - XY[1, 0, 0])
+    gx, gy = np.gradient(zc, hx, hy)
+    tx, ty = float(np.nanmedian(gx)), float(np.nanmedian(gy))
+    flat = np.isfinite(gx) & np.isfinite(gy) & (np.hypot(gx - tx, gy - ty) < 0.01)
+    if flat.sum() < 8:
+        flat = fin
+    p, _, _ = robust_plane(XY[0][flat], XY[1][flat], zc[flat])
+    return p
+
+
+def _polarity(r: np.ndarray, design: Design, polarity: str) -> tuple[str, str]:
+    """The polarity asked for, or the one the heights above the land say: caps rising
+    from it (a master) or dimples below it."""
+    if polarity in ("master", "substrate"):
+        return polarity, "option"
+    h = design.cap.sag_mm
+    up = int(np.sum(r > FIT.detect_depth_frac * h))
+    down = int(np.sum(r < -FIT.detect_depth_frac * h))
+    if up == down:
+        return design.polarity, "design"
+    return ("master" if up > down else "substrate"), "detected"
+
+
+def _coarse(m: AreaMap, fr: _Frame, a: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """(coarse heights mm, measured fraction, coarse x and y grids, block size)."""
+    b = max(1, int(round(a / 20 / min(m.dx_mm, m.dy_mm))))
+    b = min(b, max(1, min(m.shape) // 8))
+    zc, frac = block_means(m.z_um, b)
+    ci = (np.arange(zc.shape[0]) * b + (b - 1) / 2)
+    cj = (np.arange(zc.shape[1]) * b + (b - 1) / 2)
+    X, Y = np.meshgrid(fr.x(ci), fr.y(cj), indexing="ij")
+    return zc * 1e-3, frac, np.stack([X, Y]), b
+
+
+def _plane_at(p: np.ndarray, x: Any, y: Any) -> Any:
+    return p[0] + p[1] * (x - p[3]) + p[2] * (y - p[4])
+
+
+def _candidates(zl: np.ndarray, XY: np.ndarray, design: Design, fr: _Frame, m: AreaMap
+                ) -> tuple[list[tuple[float, float, str]], list[dict[str, Any]]]:
+    """Deep regions of the levelled coarse map: (x, y, kind) in map coordinates, kind
+    "dimple", "partial" or "wide"; and what was set aside."""
+    cap = design.cap
+    a, h = cap.rim_radius_mm, cap.sag_mm
+    w = on_apex_run_width(cap.radius_mm, h)
+    pix = abs((XY[0, 1, 0] - XY[0, 0, 0]) * (XY[1, 0, 1] - XY[1, 0, 0])) if min(
+        zl.shape) > 1 else 1.0
+    expect = math.pi * (w / 2) ** 2
+    xlo, xhi = sorted((fr.x(0), fr.x(m.shape[0] - 1)))
+    ylo, yhi = sorted((fr.y(0), fr.y(m.shape[1] - 1)))
+    out, skipped = [], []
+    deep = np.nan_to_num(zl, nan=0.0) < -FIT.detect_depth_frac * h
+    for ii, jj in deep_regions(deep):
+        area = len(ii) * pix
+        x, y = float(XY[0][ii, jj].mean()), float(XY[1][ii, jj].mean())
+        if area < 0.15 * expect:
+            skipped.append({"x_mm": x, "y_mm": y, "reason": "small deep spot, not a dimple"})
+            continue
+        edge = x - a < xlo or x + a > xhi or y - a < ylo or y + a > yhi
+        kind = "partial" if edge else ("wide" if area > 2.0 * expect else "dimple")
+        out.append((x, y, kind))
+    return out, skipped
+
+
+def _land_plane(zc: np.ndarray, frac: np.ndarray, XY: np.ndarray,
+                cands: list[tuple[float, float, str]], a: float, sign: float
+                ) -> tuple[np.ndarray, float, int, float, float]:
+    """The land plane from coarse blocks clear of every candidate's rim: (coefficients,
+    residual sigma, blocks used, u of its offset, u of its tilt) (mm)."""
+    keep = np.isfinite(zc) & (frac > 0.5)
+    guard = (1 + FIT.land_guard_frac) * a + 2 * abs(XY[0, 1, 0] - XY[0, 0, 0]) if min(
+        zc.shape) > 1 else a
+    for x, y, _ in cands:
+        keep &= np.hypot(XY[0] - x, XY[1] - y) > guard
+    x, y, z = XY[0][keep], XY[1][keep], zc[keep]
+    if z.size < 8:
+        x, y, z = XY[0][np.isfinite(zc)], XY[1][np.isfinite(zc)], zc[np.isfinite(zc)]
+    p, inl, sig = robust_plane(x, y, z)
+    n = int(inl.sum())
+    sxx = float(np.sum((x[inl] - p[3]) ** 2 + (y[inl] - p[4]) ** 2)) / 2
+    u_b = sig / math.sqrt(max(n, 1))
+    u_m = sig / math.sqrt(sxx) if sxx > 0 else math.inf
+    return p, sig, n, u_b, u_m
+
+
+def _window(m: AreaMap, fr: _Frame, x: float, y: float, half: float
+            ) -> tuple[slice, slice]:
+    i = (x - fr.x0) / fr.dx
+    j = (y - fr.y0) / fr.dy
+    hi, hj = half / abs(fr.dx), half / abs(fr.dy)
+    return (slice(max(0, int(i - hi)), min(m.shape[0], int(i + hi) + 2)),
+            slice(max(0, int(j - hj)), min(m.shape[1], int(j + hj) + 2)))
+
+
+def _fit_dimple(m: AreaMap, fr: _Frame, x: float, y: float, plane: np.ndarray, sign: float,
+                design: Design) -> tuple[Any, dict[str, Any]] | None:
+    """The sphere of one dimple at full resolution, and its form and aperture."""
+    a = design.cap.rim_radius_mm
+    si, sj = _window(m, fr, x, y, 1.1 * a)
+    Xw, Yw = np.meshgrid(fr.x(np.arange(si.start, si.stop)), fr.y(np.arange(sj.start, sj.stop)),
+                         indexing="ij")
+    zd = -sign * (m.z_um[si, sj] * 1e-3 - _plane_at(plane, Xw, Yw))
+    band = max(FIT.rim_band_frac * a, 3 * max(abs(fr.dx), abs(fr.dy)))
+    ok = np.isfinite(zd)
+    cx, cy = x, y
+    fit = None
+    for most in (_FIT_POINTS // 6, _FIT_POINTS):  # the centre first, then the fit
+        rho = np.hypot(Xw - cx, Yw - cy)
+        use = ok & (rho < a - band)
+        n = int(use.sum())
+        if n < FIT.min_fit_points:
+            return None
+        stride = max(1, int(math.ceil(math.sqrt(n / most))))
+        sub = use[::stride, ::stride]
+        xs, ys, zs = Xw[::stride, ::stride][sub], Yw[::stride, ::stride][sub], zd[::stride,
+                                                                               ::stride][sub]
+        p0 = algebraic_sphere(xs, ys, zs) if fit is None else (fit.x0, fit.y0, fit.zc, fit.R)
+        if p0 is None or not (0 < p0[2] < p0[3] < 20 * design.cap.radius_mm):
+            return None
+        fit, _ = sphere_fit(xs, ys, zs, p0)
+        cx, cy = fit.x0, fit.y0
+    rho = np.hypot(Xw - cx, Yw - cy)
+    inside = rho < a - band
+    model = fit.zc - np.sqrt(np.clip(fit.R**2 - rho**2, 0, None))
+    res = np.where(ok & inside, zd - model, np.nan)
+    r = res[np.isfinite(res)]
+    sig = float(np.std(r)) if r.size else 0.0
+    r_in = r[np.abs(r - np.median(r)) <= FIT.clip_sigma * max(sig, FIT.sigma_floor_mm)]
+    ap = rho < a
+    info = {
+        "rms": float(np.sqrt(np.mean(r_in**2))) if r_in.size else math.nan,
+        "pv": float(r_in.max() - r_in.min()) if r_in.size else math.nan,
+        "aperture": float((ok & ap).sum() / max(ap.sum(), 1)),
+        "resmap": _small(res * 1e3, fr),
+    }
+    return fit, info
+
+
+def _small(res: np.ndarray, fr: _Frame) -> tuple[np.ndarray, float]:
+    k = max(1, int(math.ceil(max(res.shape) / _RESMAP_PX)))
+    return res[::k, ::k].copy(), k * abs(fr.dx)
+
+
+def _quantities(d: DimpleResult, fit: Any, info: dict[str, Any], design: Design,
+                tol: Tolerances, level_u: float, lat: float) -> None:
+    """Radius, sag, rim diameter, form and lighting of one fitted sphere."""
+    cap = design.cap
+    R, zc = fit.R, fit.zc
+    C = fit.cov
+    dl = fit.d_lateral
+    R0, h0 = cap.radius_mm, cap.sag_mm * 1e3
+    tr = R0 * tol.radius_pct / 100
+    d.quantities["radius_mm"] = measured(
+        R, {"fit": math.sqrt(C[3, 3]), "lateral": abs(dl[3]) * lat}, R0 - tr, R0 + tr)
+    u_h = math.sqrt(max(C[3, 3] + C[2, 2] - 2 * C[2, 3], 0.0))
+    d.quantities["sag_um"] = measured(
+        (R - zc) * 1e3, {"fit": u_h * 1e3, "level": level_u * 1e3,
+                         "lateral": abs(dl[3] - dl[2]) * lat * 1e3}, h0 - tol.sag_um,
+        h0 + tol.sag_um)
+    rim = math.sqrt(max(R * R - zc * zc, 0.0))
+    g = np.array([-zc / rim, R / rim]) * 2 if rim > 0 else np.zeros(2)
+    u_rim = math.sqrt(max(float(g @ C[2:, 2:] @ g), 0.0))
+    d.quantities["rim_diameter_mm"] = measured(2 * rim, {"fit": u_rim}, None, None)
+    n_eff = max(fit.n_eff, 2.0)
+    rms = info["rms"] * 1e3
+    d.quantities["form_rms_um"] = measured(rms, {"form": rms / math.sqrt(2 * n_eff)}, None,
+                                           tol.form_rms_um)
+    d.quantities["form_pv_um"] = measured(info["pv"] * 1e3, {}, None, None)
+    s = Section(x0=fit.x0, R_f=R, zc_f=zc, cov=np.zeros((2, 2)), budget_R={}, budget_zc={},
+                t=0.0, u_t=0.0, u_x0=0.0, n_eff=n_eff)
+    uR, uh = d.quantities["radius_mm"].u, d.quantities["sag_um"].u * 1e-3
+    d.quantities["lighting_deg"] = _lighting_measure(design, s, 0.0, 0.0, uR, uh,
+                                                     tol.lighting_deg)
+    d.radius_mm, d.sag_um, d.diameter_mm = R, (R - zc) * 1e3, 2 * rim
+    d.radius_dev_pct, d.sag_dev_um = (R / R0 - 1) * 100, (R - zc) * 1e3 - h0
+    d.form_rms_um, d.form_pv_um = rms, info["pv"] * 1e3
+    d.lighting_deg = d.quantities["lighting_deg"].value
+    d.aperture_fraction = info["aperture"]
+    d._resmap = info["resmap"]
+    d.points = fit.n
+
+
+def _register(dimples: list[DimpleResult], centres: np.ndarray, u_c: np.ndarray,
+              design: Design, tol: Tolerances, lat: float) -> dict[str, Any]:
+    """Sites for the centres (part coordinates), rotation and translation fitted; each
+    centre's error from its site judged against the pitch tolerance; the field's pitch."""
+    lattice = design.lattice
+    p = design.pitch_mm
+    sites = lattice.position(lattice.nearest_site(centres))
+    out: dict[str, Any] = {"design_pitch_mm": p, "checked": len(dimples) >= 3,
+                           "verdict": "pass"}
+    if len(dimples) < 3:
+        out["note"] = "fewer than three whole dimples: no lattice to register"
+        return out
+    keep = np.ones(len(sites), bool)
+    for _ in range(3):
+        prm, cov = fit_rigid(sites[keep], centres[keep])
+        pred = _apply(prm, sites, sites[keep].mean(axis=0))
+        err = np.hypot(*(centres - pred).T)
+        lim = max(4 * 1.4826 * float(np.median(err[keep])), 2 * tol.pitch_um * 1e-3, 1e-4)
+        new = err <= lim
+        if new.sum() < 3 or np.array_equal(new, keep):
+            break
+        keep = new
+    c0 = sites[keep].mean(axis=0)
+    pred = _apply(prm, sites, c0)
+    for i, d in enumerate(dimples):
+        dx, dy = (centres[i] - pred[i]) * 1e3
+        J = np.array([[1, 0, -(sites[i, 1] - c0[1])], [0, 1, sites[i, 0] - c0[0]]])
+        u_reg = np.sqrt(np.clip(np.diag(J @ cov @ J.T), 0, None)) * 1e3
+        u_lat = float(np.hypot(*(centres[i] - c0))) * lat * 1e3
+        ux, uy = math.hypot(u_c[i, 0] * 1e3, u_reg[0]), math.hypot(u_c[i, 1] * 1e3, u_reg[1])
+        q = measured(math.hypot(dx, dy), {"fit": math.hypot(ux, uy) / math.sqrt(2),
+                                          "lateral": u_lat}, None, tol.pitch_um)
+        d.quantities["position_um"] = q
+        d.position_um = q.value
+        d.notes.append(f"centre {dx:+.2f}, {dy:+.2f} um from its lattice site")
+    ps, pcov = fit_rigid(sites[keep], centres[keep], scale=True)
+    u_k = math.sqrt(max(pcov[3, 3], 0.0))
+    out.update(checked=True, line="field")
+    out["pitch_mm"] = measured(p * (1 + ps[3]), {"fit": p * u_k, "lateral": p * lat},
+                               p - tol.pitch_um * 1e-3, p + tol.pitch_um * 1e-3)
+    out["rotation_deg"] = measured(math.degrees(prm[2]), {"fit": math.degrees(
+        math.sqrt(max(cov[2, 2], 0.0)))}, None, None)
+    out["translation_um"] = [float(prm[0] * 1e3), float(prm[1] * 1e3)]
+    out["verdict"] = out["pitch_mm"].verdict
+    out["_transform"] = (prm, c0)
+    return out
+
+
+def _apply(prm: np.ndarray, sites: np.ndarray, c0: np.ndarray) -> np.ndarray:
+    d = sites - c0
+    return sites + prm[:2] + prm[2] * np.column_stack([-d[:, 1], d[:, 0]])
+
+
+def _missing(dimples: list[DimpleResult], zl: np.ndarray, frac: np.ndarray, XY: np.ndarray,
+             fr: _Frame, m: AreaMap, design: Design, reg: dict[str, Any]) -> None:
+    """Sites wholly inside the map, measured there, flat at land level, with no dimple."""
+    if "_transform" not in reg:
+        return
+    prm, c0 = reg["_transform"]
+    a, h = design.cap.rim_radius_mm, design.cap.sag_mm
+    corners = fr.to_part(np.array([[fr.x(0), fr.y(0)],
+                                   [fr.x(m.shape[0] - 1), fr.y(m.shape[1] - 1)]]))
+    lo, hi = corners.min(axis=0) + a, corners.max(axis=0) - a
+    sites = design.lattice.centers
+    sites = sites[np.all((sites >= lo - design.pitch_mm) & (sites <= hi + design.pitch_mm),
+                         axis=1)]
+    if not len(sites):
+        return
+    pred = _apply(prm, sites, c0)
+    inside = np.all((pred >= lo) & (pred <= hi), axis=1)
+    have = np.array([[d.x_mm, d.y_mm] for d in dimples]) if dimples else np.zeros((0, 2))
+    step = abs(XY[0, 1, 0] - XY[0, 0, 0]) if zl.shape[0] > 1 else abs(fr.dx)
+    for s in pred[inside]:
+        if len(have) and np.min(np.hypot(*(have - s).T)) < 0.4 * design.pitch_mm:
+            continue
+        xm, ym = fr.to_map(s)
+        near = np.hypot(XY[0] - xm, XY[1] - ym) < max(0.5 * a, 2 * step)
+        if frac[near].mean() > 0.5 and np.nanmax(np.abs(zl[near])) < FIT.detect_depth_frac * h:
+            d = DimpleResult(index=-1, x_mm=float(s[0]), y_mm=float(s[1]), missing=True)
+            d.fail("no dimple found where the lattice puts one")
+            dimples.append(d)
+
+
+def check_map(
+    m: AreaMap,
+    design: Design,
+    *,
+    tol: Tolerances | None = None,
+    opts: CheckOptions | None = None,
+    polarity: str = "auto",
+    origin: Any = None,
+    map_frame: str = "part",
+    progress: Callable[[str], None] | None = None,
+) -> CheckResult:
+    """Level the map on its land, find every whole dimple, fit each as a sphere, register
+    the lattice, and judge every dimple (see the module docstring)."""
+    tol, opts = tol or design.tolerances, opts or DEFAULTS
+    cap = design.cap
+    a = cap.rim_radius_mm
+    lat = opts.lateral_u_pct / 100
+    fr = _Frame(m, design, origin, map_frame)
+    say = progress if (progress and m.points > 4_000_000) else (lambda s: None)
+    say(f"{m.source}: {m.shape[0]} x {m.shape[1]} map: coarse view")
+    zc, frac, XY, b = _coarse(m, fr, a)
+    r0 = zc - _plane_at(_rough_land(zc, XY), XY[0], XY[1])
+    pol, pol_src = _polarity(r0, design, polarity)
+    sign = Polarity(pol).sign
+    zl = -sign * r0
+    cands, skipped = _candidates(zl, XY, design, fr, m)
+    plane, sig, n_land, u_b, u_m = _land_plane(zc, frac, XY, cands, a, sign)
+    zl = -sign * (zc - _plane_at(plane, XY[0], XY[1]))
+    dimples, partial, centres, u_c = [], [], [], []
+    whole = [c for c in cands if c[2] != "partial"]
+    for k, (x, y, kind) in enumerate(cands):
+        xp, yp = fr.to_part(np.array([x, y]))
+        if kind == "partial":
+            partial.append({"x_mm": float(xp), "y_mm": float(yp), "reason": "cut by the map edge"})
+            continue
+        d = DimpleResult(index=len(dimples), x_mm=float(xp), y_mm=float(yp))
+        if k % 10 == 0:
+            say(f"{m.source}: fitting dimple {len(dimples) + 1} of {len(whole)}")
+        if kind == "wide":
+            d.fail("a deep feature far wider than one cap of this design")
+            dimples.append(d)
+            continue
+        got = _fit_dimple(m, fr, x, y, plane, sign, design)
+        if got is None:
+            d.fail("too few measured points inside the rim band to fit a sphere")
+            dimples.append(d)
+            continue
+        fit, info = got
+        d.x_mm, d.y_mm = (float(v) for v in fr.to_part(np.array([fit.x0, fit.y0])))
+        level_u = math.hypot(u_b, u_m * math.hypot(fit.x0 - plane[3], fit.y0 - plane[4]))
+        _quantities(d, fit, info, design, tol, level_u, lat)
+        dimples.append(d)
+        centres.append((d.x_mm, d.y_mm))
+        u_c.append((math.sqrt(max(fit.cov[0, 0], 0)), math.sqrt(max(fit.cov[1, 1], 0))))
+    fitted = [d for d in dimples if d.quantities]
+    reg = _register(fitted, np.array(centres).reshape(-1, 2), np.array(u_c).reshape(-1, 2),
+                    design, tol, lat)
+    _missing(dimples, zl, frac, XY, fr, m, design, reg)
+    reg.pop("_transform", None)
+    return _areal_result(m, design, tol, opts, dimples, partial, skipped, reg, pol, pol_src,
+                         (plane, sig, n_land, u_b, u_m), zl, XY, fr, b)
+
+
+def _areal_result(m: AreaMap, design: Design, tol: Tolerances, opts: CheckOptions,
+                  dimples: list[DimpleResult], partial: list[dict[str, Any]],
+                  skipped: list[dict[str, Any]], reg: dict[str, Any], pol: str, pol_src: str,
+                  land: tuple[Any, ...], zl: np.ndarray, XY: np.ndarray, fr: _Frame,
+                  b: int) -> CheckResult:
+    plane, sig, n_land, u_b, u_m = land
+    for i, d in enumerate(dimples):
+        d.index = i
+        d.judge()
+        d.settle = settle_hint(d) if d.verdict == "inconclusive" else None
+        if d.verdict == "inconclusive" and d.settle and "line through" in d.settle:
+            d.settle = "a finer or less noisy map of this dimple"
+    reasons = summary_reasons(dimples, skipped)
+    if reg.get("verdict") not in (None, "pass"):
+        reasons.append(f"the field's pitch {reg['pitch_mm'].value:.5f} +- "
+                       f"{reg['pitch_mm'].U:.5f} mm is {reg['verdict']}")
+    whole = [d for d in dimples if not d.missing]
+    verdict = worst([d.verdict for d in dimples] + [reg.get("verdict", "pass")]) if whole \
+        else "fail"
+    ext = fr.to_part(np.array([[XY[0].min(), XY[1].min()], [XY[0].max(), XY[1].max()]]))
+    leveling = {"method": "plane", "tilt_um_per_mm": [float(plane[1] * 1e3),
+                                                       float(plane[2] * 1e3)],
+                "land_rms_um": sig * 1e3, "land_blocks": n_land, "u_offset_um": u_b * 1e3,
+                "u_tilt_um_per_mm": u_m * 1e3}
+    scan = {"format": m.format, "source": m.source, "points": m.points,
+            "shape": list(m.shape), "pixel_size_mm": [m.dx_mm, m.dy_mm],
+            "origin_mm": [fr.x0, fr.y0], "map_frame": "master" if fr.mirror else "part",
+            "measured_fraction": float(np.isfinite(m.z_um[::max(1, b), ::max(1, b)]).mean()),
+            "notes": list(m.notes)}
+    step = max(1, int(math.ceil(max(zl.shape) / 600)))
+    return CheckResult(
+        verdict=verdict, dimples=dimples, pitch=reg, leveling=leveling, scan=scan,
+        polarity=pol, polarity_source=pol_src, tolerances=tol, design=design,
+        reasons=reasons, notes=[], skipped=skipped, kind="areal", partial=partial,
+        uncertainty={"k": K, "lateral_u_pct": opts.lateral_u_pct},
+        _overview=(-zl[::step, ::step] * 1e3 * 1.0,
+                   (float(ext[:, 0].min()), float(ext[:, 0].max()),
+                    float(ext[:, 1].min()), float(ext[:, 1].max()))),
+    )

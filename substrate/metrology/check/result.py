@@ -120,11 +120,13 @@ class DimpleResult:
     outliers: int = 0
     missing: bool = False
     y_mm: float | None = None
+    aperture_fraction: float | None = None
     scans: list[int] = field(default_factory=list)
     quantities: dict[str, Measured] = field(default_factory=dict)
     # for the report and the combination of scans (not in JSON)
     _fit: SectionFit | None = field(default=None, repr=False)
     _section: Section | None = field(default=None, repr=False)
+    _resmap: tuple[np.ndarray, float] | None = field(default=None, repr=False)  # um, px mm
 
     def fail(self, reason: str) -> None:
         """A fault proven without a measured value (missing, not a cap, ...)."""
@@ -167,7 +169,10 @@ class CheckResult:
     skipped: list[dict[str, Any]] = field(default_factory=list)
     uncertainty: dict[str, Any] = field(default_factory=dict)
     kind: str = "line"
+    partial: list[dict[str, Any]] = field(default_factory=list)
     _profile: LevelledProfile | None = field(default=None, repr=False)
+    _overview: tuple[np.ndarray, tuple[float, float, float, float]] | None = field(
+        default=None, repr=False)  # levelled map (um, downsampled) and its part extent
 
     @property
     def checked_nothing(self) -> bool:
@@ -205,6 +210,7 @@ class CheckResult:
             "leveling": self.leveling,
             "scan": self.scan,
             "skipped": self.skipped,
+            "partial": self.partial,
             "notes": self.notes,
         }
 
