@@ -42,7 +42,7 @@ from .areal_fit import (
 )
 from .decision import K, measured, worst
 from .fitting import on_apex_run_width
-from .judging import _lighting_measure, settle_hint, summary_reasons
+from .judging import _lighting_measure, quantity_reasons, settle_hint, summary_reasons
 from .params import DEFAULTS, FIT, CheckOptions
 from .result import CheckResult, DimpleResult, Section
 
@@ -150,16 +150,21 @@ def _candidates(zl: np.ndarray, XY: np.ndarray, design: Design, fr: _Frame, m: A
     return out, skipped
 
 
-def _land_plane(zc: np.ndarray, frac: np.ndarray, XY: np.ndarray,
-                cands: list[tuple[float, float, str]], a: float, sign: float
-                ) -> tuple[np.ndarray, float, int, float, float]:
-    """The land plane from coarse blocks clear of every candidate's rim: (coefficients,
-    residual sigma, blocks used, u of its offset, u of its tilt) (mm)."""
-    keep = np.isfinite(zc) & (frac > 0.5)
-    guard = (1 + FIT.land_guard_frac) * a + 2 * abs(XY[0, 1, 0] - XY[0, 0, 0]) if min(
-        zc.shape) > 1 else a
-    for x, y, _ in cands:
-        keep &= np.hypot(XY[0] - x, XY[1] - y) > guard
+def _land_plane(zc: np.ndarray, frac: np.ndarray, XY: np.ndarray, zl: np.ndarray,
+                design: Design) -> tuple[np.ndarray, float, int, float, float]:
+    """The land plane from coarse blocks clear of every feature: the deep regions grown to
+    the rims they belong to (a cap cut by the map edge included), plus a guard. Returns
+    (coefficients, residual sigma, blocks used, u of its offset, u of its tilt) (mm)."""
+    from scipy import ndimage
+
+    cap = design.cap
+    a, h = cap.rim_radius_mm, cap.sag_mm
+    px = abs(float(XY[0, 1, 0] - XY[0, 0, 0])) if zc.shape[0] > 1 else a
+    grow = a - on_apex_run_width(cap.radius_mm, h) / 2 + FIT.land_guard_frac * a + 2 * px
+    r = max(1, int(math.ceil(grow / px)))
+    disk = np.hypot(*np.mgrid[-r : r + 1, -r : r + 1]) <= r
+    deep = np.nan_to_num(zl, nan=0.0) < -FIT.detect_depth_frac * h
+    keep = np.isfinite(zc) & (frac > 0.5) & ~ndimage.binary_dilation(deep, structure=disk)
     x, y, z = XY[0][keep], XY[1][keep], zc[keep]
     if z.size < 8:
         x, y, z = XY[0][np.isfinite(zc)], XY[1][np.isfinite(zc)], zc[np.isfinite(zc)]
@@ -377,7 +382,7 @@ def check_map(
     sign = Polarity(pol).sign
     zl = -sign * r0
     cands, skipped = _candidates(zl, XY, design, fr, m)
-    plane, sig, n_land, u_b, u_m = _land_plane(zc, frac, XY, cands, a, sign)
+    plane, sig, n_land, u_b, u_m = _land_plane(zc, frac, XY, zl, design)
     zl = -sign * (zc - _plane_at(plane, XY[0], XY[1]))
     dimples, partial, centres, u_c = [], [], [], []
     whole = [c for c in cands if c[2] != "partial"]
@@ -422,6 +427,7 @@ def _areal_result(m: AreaMap, design: Design, tol: Tolerances, opts: CheckOption
     plane, sig, n_land, u_b, u_m = land
     for i, d in enumerate(dimples):
         d.index = i
+        quantity_reasons(d, design, tol)
         d.judge()
         d.settle = settle_hint(d) if d.verdict == "inconclusive" else None
         if d.verdict == "inconclusive" and d.settle and "line through" in d.settle:

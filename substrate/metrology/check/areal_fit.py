@@ -59,7 +59,7 @@ def robust_plane(x: np.ndarray, y: np.ndarray, z: np.ndarray, keep: np.ndarray |
         p, *_ = np.linalg.lstsq(A, z[inl], rcond=None)
         r = z - (p[0] + p[1] * u + p[2] * v)
         sig = robust_sigma(r[inl])
-        new = np.abs(r) <= FIT.clip_sigma * sig + FIT.sigma_floor_mm
+        new = np.abs(r - np.median(r[inl])) <= FIT.clip_sigma * sig + FIT.sigma_floor_mm
         if np.array_equal(new, inl):
             break
         inl = new

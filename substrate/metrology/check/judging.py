@@ -22,7 +22,8 @@ from .decision import K, Measured, decide, measured
 from .params import CheckOptions
 from .result import DimpleResult, Section
 
-__all__ = ["judge_dimple", "section_budget", "settle_hint", "summary_reasons"]
+__all__ = ["judge_dimple", "quantity_reasons", "section_budget", "settle_hint",
+           "summary_reasons"]
 
 #: offsets sampled across a dimple's range for the joint radius-and-sag test
 _E_SAMPLES = 21
@@ -148,7 +149,7 @@ def judge_dimple(
     c = R - h
     d.diameter_mm = 2 * math.sqrt(max(R * R - c * c, 0.0))
     d.apex_offset_range_um = [e_lo * 1e3, e_hi * 1e3]
-    _reasons(d, design, tol)
+    quantity_reasons(d, design, tol)
     if d.verdict != "fail" and _jointly_out(s, e_lo, e_hi, design, tol,
                                             K * _stat(bR), K * _stat(bh)):
         d.fail(
@@ -160,7 +161,8 @@ def judge_dimple(
         d.settle = settle_hint(d)
 
 
-def _reasons(d: DimpleResult, design: Design, tol: Tolerances) -> None:
+def quantity_reasons(d: DimpleResult, design: Design, tol: Tolerances) -> None:
+    """One reason for every quantity of the dimple that is not proven in tolerance."""
     cap = design.cap
     q = d.quantities
     text = {
@@ -176,6 +178,8 @@ def _reasons(d: DimpleResult, design: Design, tol: Tolerances) -> None:
         f"at most {tol.form_rms_um:g} um",
         "lighting_deg": lambda m: f"lighting-direction error {m.value:.2f} (up to "
         f"{m.value + m.U:.2f}) deg against at most {tol.lighting_deg:g} deg",
+        "position_um": lambda m: f"centre {m.value:.2f} +- {m.U:.2f} um from its lattice "
+        f"site against at most {tol.pitch_um:g} um",
     }
     for name, fmt in text.items():
         m = q.get(name)

@@ -1,5 +1,6 @@
-"""The PNG report of a check: the levelled scan against the design, the deviation inside
-the rim bands, and each dimple's residuals to its circle. The only module that draws."""
+"""The report of a line scan: the levelled scan against the design, the deviation inside
+the rim bands, radius and sag of every dimple with their uncertainty and the tolerance, and
+each dimple's residuals to its circle."""
 
 from __future__ import annotations
 
@@ -9,16 +10,16 @@ from typing import Any
 
 import numpy as np
 
-from ...export.profiles import ProfileLine, reference_profile
-from ...io import atomic_open
-from ...model.design import Design, Tolerances
-from .params import FIT
-from .result import CheckResult, DimpleResult, LevelledProfile, SectionFit
+from ....export.profiles import ProfileLine, reference_profile
+from ....model.design import Design, Tolerances
+from ..params import FIT
+from ..result import CheckResult, DimpleResult, LevelledProfile, SectionFit
+from .bands import COLOURS, plot_bands, summary_lines
 
 #: the dimples with a circle fit, and their fits
 Fitted = list[tuple[DimpleResult, SectionFit]]
 
-__all__ = ["write_report"]
+__all__ = ["draw_line"]
 
 #: per-dimple panels in a row
 _PANEL_COLUMNS = 4
@@ -66,15 +67,6 @@ def _reference(result: CheckResult, prof: LevelledProfile, fitted: Fitted) -> np
     return ref
 
 
-def _summary(result: CheckResult) -> list[str]:
-    """The failed dimples' reasons (the first six), else the scan's first reasons."""
-    bad = [d for d in result.dimples if d.verdict != "pass"]
-    summary = [f"#{d.index} x={d.x_mm:.4f} mm: {'; '.join(d.reasons)}"[:200] for d in bad[:6]]
-    if len(bad) > 6:
-        summary.append(f"... and {len(bad) - 6} more")
-    return summary if bad else result.reasons[:2]
-
-
 def _plot_scan(
     ax: Any, result: CheckResult, prof: LevelledProfile, ref: np.ndarray, fitted: Fitted
 ) -> None:
@@ -85,7 +77,7 @@ def _plot_scan(
         ax.plot(x, ref, lw=0.8, color="tab:blue", alpha=0.8, label="design reference")
     ax.plot(x[land], z[land], ".", ms=1.5, color="tab:green", label="land used for levelling")
     for d in result.dimples:
-        col = "tab:green" if d.verdict == "pass" else "tab:red"
+        col = COLOURS.get(d.verdict, "tab:red")
         ax.axvline(d.x_mm, color=col, lw=0.6, ls=":")
         ax.text(
             d.x_mm,
@@ -104,7 +96,7 @@ def _plot_scan(
         f"{Path(result.scan['source']).name} vs {result.design.name} ({result.polarity}): "
         f"{result.verdict.upper()}  [{len(result.dimples)} dimples, "
         f"tilt removed {result.leveling['tilt_um_per_mm']:.3g} um/mm]",
-        color="tab:green" if result.verdict == "pass" else "tab:red",
+        color=COLOURS.get(result.verdict, "tab:red"),
     )
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
 
@@ -139,7 +131,7 @@ def _plot_panel(
         f"#{d.index} x={d.x_mm:.3f}  R={d.radius_mm:.4f} mm  sag={d.sag_um:.1f} um\n"
         f"form {d.form_rms_um:.3f} um RMS  {d.verdict.upper()}",
         fontsize=8,
-        color="tab:green" if d.verdict == "pass" else "tab:red",
+        color=COLOURS.get(d.verdict, "tab:red"),
     )
     ax.tick_params(labelsize=7)
     ax.set_xlabel("x - centre (um)", fontsize=7)
@@ -147,16 +139,12 @@ def _plot_panel(
         ax.set_ylabel("residual to circle (um)", fontsize=7)
 
 
-def write_report(result: CheckResult, path: str | Path) -> Path:
-    """PNG: the levelled scan against the design, and each dimple's residuals."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+def draw_line(result: CheckResult) -> Any:
+    """The figure of a line scan's check."""
     import matplotlib.pyplot as plt
 
     prof = result._profile
-    if prof is None:
-        raise ValueError("the result holds no levelled profile: make it with check_scan")
+    assert prof is not None
     fitted = [(d, d._fit) for d in result.dimples if d._fit is not None]
     ref = _reference(result, prof, fitted)
     panels = sorted(fitted, key=lambda df: (df[0].verdict == "pass", df[0].x_mm))
@@ -164,14 +152,14 @@ def write_report(result: CheckResult, path: str | Path) -> Path:
     panels.sort(key=lambda df: df[0].x_mm)
     ncol = _PANEL_COLUMNS
     nrow = math.ceil(len(panels) / ncol) if panels else 0
-    summary = _summary(result)
-    height_in = 6 + 2.6 * nrow
+    summary = summary_lines(result)
+    height_in = 8.5 + 2.6 * nrow
     fig = plt.figure(figsize=(14, height_in))
     gs = fig.add_gridspec(
-        2 + nrow,
+        3 + nrow,
         ncol,
-        height_ratios=[2.2, 1.2] + [1.3] * nrow,
-        hspace=0.6,
+        height_ratios=[2.2, 1.2, 1.5] + [1.3] * nrow,
+        hspace=0.7,
         wspace=0.3,
         bottom=0.06 + 0.16 * len(summary) / height_in,
         top=0.95,
@@ -182,10 +170,9 @@ def write_report(result: CheckResult, path: str | Path) -> Path:
     if summary:
         fig.text(0.01, 0.005, "\n".join(summary), fontsize=7, color="tab:red", va="bottom")
     _plot_deviation(fig.add_subplot(gs[1, :], sharex=ax), prof, ref, fitted)
+    half = ncol // 2
+    plot_bands(fig.add_subplot(gs[2, :half]), fig.add_subplot(gs[2, half:]), result)
     for k, (d, f) in enumerate(panels):
-        axp = fig.add_subplot(gs[2 + k // ncol, k % ncol])
+        axp = fig.add_subplot(gs[3 + k // ncol, k % ncol])
         _plot_panel(axp, d, f, result.tolerances, first_in_row=k % ncol == 0)
-    with atomic_open(path) as fh:
-        fig.savefig(fh, format="png", dpi=90, metadata={"Software": None})
-    plt.close(fig)
-    return Path(path)
+    return fig
