@@ -198,11 +198,16 @@ def _print_head(result: CheckResult) -> None:
           f"pitch {d0.pitch_mm:g} mm; polarity {result.polarity} ({result.polarity_source})")
     lev = result.leveling
     if lev.get("method") not in (None, "none"):
-        print(f"level   {lev['method']}: tilt {_f(lev.get('tilt_um_per_mm'), '.4g')} um/mm, "
+        tilt = lev.get("tilt_um_per_mm")
+        tilt_s = (", ".join(format(t, ".4g") for t in tilt) if isinstance(tilt, list)
+                  else _f(tilt, ".4g"))
+        print(f"level   {lev['method']}: tilt {tilt_s} um/mm, "
               f"land RMS {_f(lev.get('land_rms_um'), '.3f')} um")
     u = result.uncertainty
+    apex = (f"; apex tolerance {_f(u.get('apex_tol_um'), 'g')} um" if result.kind != "areal"
+            else "")
     print(f"rule    pass: value +- U inside the tolerance, fail: value -+ U outside (k = "
-          f"{u.get('k', 2):g}); apex tolerance {_f(u.get('apex_tol_um'), 'g')} um")
+          f"{u.get('k', 2):g}){apex}")
 
 
 def _print_table(result: CheckResult) -> None:
@@ -226,6 +231,13 @@ def _print_table(result: CheckResult) -> None:
     if pm is not None:
         print(f"pitch   {pm.value:.5f} +- {pm.U:.5f} mm: {pm.verdict}"
               + (f" ({result.pitch['note']})" if result.pitch.get("note") else ""))
+    rot = result.pitch.get("rotation_deg") if result.pitch else None
+    if rot is not None:
+        t = result.pitch.get("translation_um", [0.0, 0.0])
+        print(f"lattice rotation {rot.value:.4f} +- {rot.U:.4f} deg, translation "
+              f"{t[0]:+.1f}, {t[1]:+.1f} um")
+    if result.partial:
+        print(f"partial {len(result.partial)} dimples cut by the map edge (not judged)")
     elif result.pitch.get("note"):
         print(f"pitch   {result.pitch['note']}")
     for n in result.notes:

@@ -41,7 +41,7 @@ from .areal_fit import (
     sphere_fit,
 )
 from .decision import K, measured, worst
-from .fitting import on_apex_run_width
+from .fitting import on_apex_run_width, robust_sigma
 from .judging import _lighting_measure, quantity_reasons, settle_hint, summary_reasons
 from .params import DEFAULTS, FIT, CheckOptions
 from .result import CheckResult, DimpleResult, Section
@@ -49,7 +49,7 @@ from .result import CheckResult, DimpleResult, Section
 __all__ = ["check_map"]
 
 #: most points a sphere is fitted to (a denser aperture is sampled evenly)
-_FIT_POINTS = 60_000
+_FIT_POINTS = 24_000
 #: residual map of a dimple kept for the report, pixels a side at most
 _RESMAP_PX = 160
 
@@ -89,7 +89,7 @@ def _rough_land(zc: np.ndarray, XY: np.ndarray) -> np.ndarray:
     hy = float(XY[1, 0, 1] - XY[1, 0, 0])
     gx, gy = np.gradient(zc, hx, hy)
     tx, ty = float(np.nanmedian(gx)), float(np.nanmedian(gy))
-    flat = np.isfinite(gx) & np.isfinite(gy) & (np.hypot(gx - tx, gy - ty) < 0.01)
+    flat = fin & np.isfinite(gx) & np.isfinite(gy) & (np.hypot(gx - tx, gy - ty) < 0.01)
     if flat.sum() < 8:
         flat = fin
     p, _, _ = robust_plane(XY[0][flat], XY[1][flat], zc[flat])
@@ -187,51 +187,58 @@ def _window(m: AreaMap, fr: _Frame, x: float, y: float, half: float
 
 def _fit_dimple(m: AreaMap, fr: _Frame, x: float, y: float, plane: np.ndarray, sign: float,
                 design: Design) -> tuple[Any, dict[str, Any]] | None:
-    """The sphere of one dimple at full resolution, and its form and aperture."""
+    """The sphere of one dimple at full resolution, and its form and aperture. The fits see
+    an even sample of the aperture (every k-th row and column); the form residual every
+    measured point. Coordinates broadcast from the window's row and column."""
     a = design.cap.rim_radius_mm
     si, sj = _window(m, fr, x, y, 1.1 * a)
-    Xw, Yw = np.meshgrid(fr.x(np.arange(si.start, si.stop)), fr.y(np.arange(sj.start, sj.stop)),
-                         indexing="ij")
-    zd = -sign * (m.z_um[si, sj] * 1e-3 - _plane_at(plane, Xw, Yw))
     band = max(FIT.rim_band_frac * a, 3 * max(abs(fr.dx), abs(fr.dy)))
-    ok = np.isfinite(zd)
+    n_ap = math.pi * (a - band) ** 2 / abs(fr.dx * fr.dy)
+    xa = np.asarray(fr.x(np.arange(si.start, si.stop)), float)
+    ya = np.asarray(fr.y(np.arange(sj.start, sj.stop)), float)
+
+    def levelled(k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        xw, yw = xa[::k, None], ya[None, ::k]
+        z = m.z_um[si, sj][::k, ::k] * 1e-3
+        return -sign * (z - (plane[0] + plane[1] * (xw - plane[3]) + plane[2] * (yw - plane[4]))
+                        ), xw, yw
+
     cx, cy = x, y
     fit = None
     for most in (_FIT_POINTS // 6, _FIT_POINTS):  # the centre first, then the fit
-        rho = np.hypot(Xw - cx, Yw - cy)
-        use = ok & (rho < a - band)
-        n = int(use.sum())
-        if n < FIT.min_fit_points:
+        k = max(1, int(math.ceil(math.sqrt(n_ap / most))))
+        zd, xw, yw = levelled(k)
+        use = np.isfinite(zd) & ((xw - cx) ** 2 + (yw - cy) ** 2 < (a - band) ** 2)
+        ii, jj = np.nonzero(use)
+        if len(ii) < FIT.min_fit_points:
             return None
-        stride = max(1, int(math.ceil(math.sqrt(n / most))))
-        sub = use[::stride, ::stride]
-        xs, ys, zs = Xw[::stride, ::stride][sub], Yw[::stride, ::stride][sub], zd[::stride,
-                                                                               ::stride][sub]
+        xs, ys, zs = xw[ii, 0], yw[0, jj], zd[ii, jj]
         p0 = algebraic_sphere(xs, ys, zs) if fit is None else (fit.x0, fit.y0, fit.zc, fit.R)
         if p0 is None or not (0 < p0[2] < p0[3] < 20 * design.cap.radius_mm):
             return None
         fit, _ = sphere_fit(xs, ys, zs, p0)
         cx, cy = fit.x0, fit.y0
-    rho = np.hypot(Xw - cx, Yw - cy)
-    inside = rho < a - band
-    model = fit.zc - np.sqrt(np.clip(fit.R**2 - rho**2, 0, None))
-    res = np.where(ok & inside, zd - model, np.nan)
-    r = res[np.isfinite(res)]
-    sig = float(np.std(r)) if r.size else 0.0
-    r_in = r[np.abs(r - np.median(r)) <= FIT.clip_sigma * max(sig, FIT.sigma_floor_mm)]
-    ap = rho < a
+    zd, xw, yw = levelled(1)
+    rho2 = (xw - cx) ** 2 + (yw - cy) ** 2
+    ii, jj = np.nonzero((rho2 < (a - band) ** 2) & np.isfinite(zd))
+    r = zd[ii, jj] - (fit.zc - np.sqrt(np.clip(fit.R**2 - rho2[ii, jj], 0, None)))
+    del zd, rho2
+    sample = r[:: max(1, len(r) // 20000)]
+    med, sig = float(np.median(sample)), max(robust_sigma(sample), FIT.sigma_floor_mm)
+    r_in = r[np.abs(r - med) <= FIT.clip_sigma * max(sig, float(np.std(sample)))]
+    kk = max(1, int(math.ceil(len(xa) / _RESMAP_PX)))
+    zk, xk, yk = levelled(kk)  # the residual map and the aperture, on a coarser grid
+    rk = (xk - cx) ** 2 + (yk - cy) ** 2
+    res = np.where(rk < (a - band) ** 2,
+                   zk - (fit.zc - np.sqrt(np.clip(fit.R**2 - rk, 0, None))), np.nan)
+    ap = rk < a * a
     info = {
         "rms": float(np.sqrt(np.mean(r_in**2))) if r_in.size else math.nan,
         "pv": float(r_in.max() - r_in.min()) if r_in.size else math.nan,
-        "aperture": float((ok & ap).sum() / max(ap.sum(), 1)),
-        "resmap": _small(res * 1e3, fr),
+        "aperture": float(np.count_nonzero(np.isfinite(zk) & ap) / max(np.count_nonzero(ap), 1)),
+        "resmap": (res * 1e3, kk * abs(fr.dx)),
     }
     return fit, info
-
-
-def _small(res: np.ndarray, fr: _Frame) -> tuple[np.ndarray, float]:
-    k = max(1, int(math.ceil(max(res.shape) / _RESMAP_PX)))
-    return res[::k, ::k].copy(), k * abs(fr.dx)
 
 
 def _quantities(d: DimpleResult, fit: Any, info: dict[str, Any], design: Design,
