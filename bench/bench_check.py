@@ -101,6 +101,8 @@ def worker(kind: str, path: str, design: str, origin: list[float] | None) -> dic
     sys.path.insert(0, str(ROOT))
     import numpy as np
 
+    if kind == "make":
+        return {"origin": list(make_files(Path(path), int(design), int(origin[0])))}
     if kind == "check":
         from substrate import load_design
         from substrate.metrology.check.run import check_files
@@ -150,6 +152,19 @@ def main() -> int:
         kind, path, design, *org = a.worker
         print(json.dumps(worker(kind, path, design, [float(v) for v in org] or None)))
         return 0
+    return run(a)
+
+
+def make_files(tmp: Path, n_map: int, n_text: int) -> tuple[float, float]:
+    """The map and the two line files in ``tmp`` (a worker: the drawing's memory is not the
+    parent's, whose size every later worker would inherit in its peak)."""
+    x0, y0 = make_map(tmp / "map.x3p", n_map)
+    make_line(tmp / "line32k.txt", 32_000, 0.5e-3)
+    make_line(tmp / "big.txt", n_text, 20.0 / n_text)
+    return x0, y0
+
+
+def run(a: argparse.Namespace) -> int:
     sys.path.insert(0, str(ROOT))
     from substrate import preset
 
@@ -160,9 +175,8 @@ def main() -> int:
         tmp = Path(tmp)
         design = preset("1.0mm").save(tmp / "design.toml")
         t = time.perf_counter()
-        x0, y0 = make_map(tmp / "map.x3p", n_map)
-        make_line(tmp / "line32k.txt", 32_000, 0.5e-3)
-        make_line(tmp / "big.txt", n_text, 20.0 / n_text)
+        made, _ = run_worker("make", str(tmp), str(n_map), str(n_text))
+        x0, y0 = made["origin"]
         print(f"files drawn in {time.perf_counter() - t:.0f} s "
               f"(map {(tmp / 'map.x3p').stat().st_size / 1e6:.0f} MB, text "
               f"{(tmp / 'big.txt').stat().st_size / 1e6:.0f} MB)")

@@ -14,11 +14,12 @@ from ...model.design import Design, Tolerances
 from ...model.polarity import Polarity
 from ..scan import Scan
 from .decision import worst
+from .fitting import bin_average
 from .judging import judge_dimple, settle_hint, summary_reasons
 from .lattice import number, place_on_lattice
 from .measure import choose_polarity, find_candidates, land_mask, level, measure_dimples
 from .offsets import abs_range, consensus_offsets, offset_ranges
-from .params import DEFAULTS, CheckOptions
+from .params import DEFAULTS, FIT, CheckOptions
 from .result import CheckResult, DimpleResult, LevelledProfile
 
 __all__ = ["LineMeasurement", "check_scan", "judge_line", "measure_line"]
@@ -99,12 +100,19 @@ def measure_line(
     why = _refuse_unfit(scan, design)
     if why is not None:
         return _nothing(scan, design, tol, opts, info, why)
+    notes: list[str] = []
     if progress and scan.points > 1_000_000:
         progress(f"{scan.source}: levelling {scan.points:,} points")
+    bin_mm = design.cap.rim_radius_mm * FIT.finest_step_frac
+    if len(x) > FIT.dense_points and step < bin_mm:
+        k = int(bin_mm // step)
+        x, z_mm = bin_average(x, z_mm, -(-len(x) // k))
+        notes.append(f"{scan.points:,} points averaged in runs of {k} "
+                     f"({k * step * 1e3:.3g} um, finer than any stylus resolves a cap)")
+        step = float(np.median(np.diff(x)))
     pol, pol_src, reasons = choose_polarity(x, z_mm, design, polarity)
     sign = Polarity(pol).sign
     zd = -sign * z_mm  # features point down, land on top
-    notes: list[str] = []
     if tip_um is None:
         notes.append("no stylus tip radius given (--tip-radius-um) or in the file: taken as 0")
     env, h_env, cands = find_candidates(x, zd, design)

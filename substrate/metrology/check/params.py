@@ -45,6 +45,10 @@ class FitModel:
     min_fit_points: int = 12
     #: most points a circle is fitted to (denser sections are averaged in bins first)
     max_fit_points: int = 4000
+    #: a line of more points than this, sampled finer than this fraction of the rim radius,
+    #: is averaged in runs to that step before it is checked (0.125 um on a 1 mm cap)
+    dense_points: int = 1_000_000
+    finest_step_frac: float = 2.5e-4
     #: half chord short of the design's by more than this fraction of the rim radius: the
     #: scan line missed the apex (on a 1 mm cap: 14 um off, where the uncorrected sag is
     #: 0.1 um shallow; the chord scatter of a scan with 0.3 um noise is 4 times smaller)
