@@ -295,10 +295,15 @@ def _parse_lines(
 
 
 def is_grid(t: Parsed) -> bool:
-    """Whether a 3-column table is an x, y, z map: x or y repeats (a grid), not a line."""
-    if t.ncol != 3 or len(t.data) < 4:
+    """Whether a 3-column table is an x, y, z map: x or y repeats and x is not strictly
+    monotonic (a line's x never repeats)."""
+    n = len(t.data)
+    if t.ncol != 3 or n < 4:
         return False
-    return any(len(np.unique(t.data[:, j])) <= 0.5 * len(t.data) for j in (0, 1))
+    dx = np.diff(t.data[:, 0])
+    if np.all(dx > 0) or np.all(dx < 0):
+        return False  # x strictly monotonic: a line with two height columns
+    return any(len(np.unique(t.data[:, j])) <= n / 3 for j in (0, 1))
 
 
 def complete_table(t: Parsed, path: Path) -> Table:
