@@ -37,6 +37,7 @@ U_OPTIONS = {
     "tip_u_um": ("UM", "standard uncertainty of the tip radius (default 10 %% of it)"),
     "lateral_u_pct": ("PCT", "standard uncertainty of the lateral scale, default "
                       f"{DEFAULTS.lateral_u_pct:g} %%"),
+    "z_u_pct": ("PCT", "standard uncertainty of the height scale (default 0: exact)"),
     "stage_u_um": ("UM", "standard uncertainty of stated line positions (stage), default "
                    f"{DEFAULTS.stage_u_um:g}"),
 }

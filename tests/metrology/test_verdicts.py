@@ -215,3 +215,15 @@ def test_apex_tolerance_is_recorded_and_widens_the_uncertainty(kit, tmp_path, ca
         width = (tol * 1e-3) ** 2 / (2 * R) * 1e3
         assert s["u_budget"]["apex_offset"] == pytest.approx(width / np.sqrt(12), rel=0.02)
     assert out[5][0] == 0 and out[80][0] == 3
+
+
+def test_height_calibration_enters_when_given(kit, tmp_path, capsys, design_files):
+    p, _ = _scan(kit, tmp_path, "1.0mm", noise_um=0.01)
+    _, res = _check(p, design_files["1.0mm"], capsys)
+    assert "z_scale" not in res["dimples"][0]["sag_um"]["u_budget"]
+    _, res = _check(p, design_files["1.0mm"], capsys, "--z-u-pct", "0.1")
+    s = res["dimples"][0]["sag_um"]
+    assert s["u_budget"]["z_scale"] == pytest.approx(1e-3 * s["value"], rel=1e-6)
+    assert res["uncertainty"]["z_u_pct"] == 0.1
+    code = main(["check", str(p), "--design", str(design_files["1.0mm"]), "--z-u-pct", "-1"])
+    assert code == 2 and "z-u-pct=-1" in capsys.readouterr().err

@@ -242,7 +242,7 @@ def _fit_dimple(m: AreaMap, fr: _Frame, x: float, y: float, plane: np.ndarray, s
 
 
 def _quantities(d: DimpleResult, fit: Any, info: dict[str, Any], design: Design,
-                tol: Tolerances, level_u: float, lat: float) -> None:
+                tol: Tolerances, level_u: float, lat: float, zu: float = 0.0) -> None:
     """Radius, sag, rim diameter, form and lighting of one fitted sphere."""
     cap = design.cap
     R, zc = fit.R, fit.zc
@@ -251,12 +251,13 @@ def _quantities(d: DimpleResult, fit: Any, info: dict[str, Any], design: Design,
     R0, h0 = cap.radius_mm, cap.sag_mm * 1e3
     tr = R0 * tol.radius_pct / 100
     d.quantities["radius_mm"] = measured(
-        R, {"fit": math.sqrt(C[3, 3]), "lateral": abs(dl[3]) * lat}, R0 - tr, R0 + tr)
+        R, {"fit": math.sqrt(C[3, 3]), "lateral": abs(dl[3]) * lat, "z_scale": R * zu},
+        R0 - tr, R0 + tr)
     u_h = math.sqrt(max(C[3, 3] + C[2, 2] - 2 * C[2, 3], 0.0))
     d.quantities["sag_um"] = measured(
         (R - zc) * 1e3, {"fit": u_h * 1e3, "level": level_u * 1e3,
-                         "lateral": abs(dl[3] - dl[2]) * lat * 1e3}, h0 - tol.sag_um,
-        h0 + tol.sag_um)
+                         "lateral": abs(dl[3] - dl[2]) * lat * 1e3,
+                         "z_scale": (R - zc) * zu * 1e3}, h0 - tol.sag_um, h0 + tol.sag_um)
     rim = math.sqrt(max(R * R - zc * zc, 0.0))
     g = np.array([-zc / rim, R / rim]) * 2 if rim > 0 else np.zeros(2)
     u_rim = math.sqrt(max(float(g @ C[2:, 2:] @ g), 0.0))
@@ -413,7 +414,7 @@ def check_map(
         fit, info = got
         d.x_mm, d.y_mm = (float(v) for v in fr.to_part(np.array([fit.x0, fit.y0])))
         level_u = math.hypot(u_b, u_m * math.hypot(fit.x0 - plane[3], fit.y0 - plane[4]))
-        _quantities(d, fit, info, design, tol, level_u, lat)
+        _quantities(d, fit, info, design, tol, level_u, lat, opts.z_u_pct / 100)
         dimples.append(d)
         centres.append((d.x_mm, d.y_mm))
         u_c.append((math.sqrt(max(fit.cov[0, 0], 0)), math.sqrt(max(fit.cov[1, 1], 0))))
@@ -439,7 +440,8 @@ def _areal_result(m: AreaMap, design: Design, tol: Tolerances, opts: CheckOption
         d.settle = settle_hint(d) if d.verdict == "inconclusive" else None
         if d.verdict == "inconclusive" and d.settle and "line through" in d.settle:
             d.settle = "a finer or less noisy map of this dimple"
-    reasons = summary_reasons(dimples, skipped)
+    reasons = summary_reasons(dimples, [], "the map holds no whole dimple"
+                              + (f" ({len(partial)} cut by its edge)" if partial else ""))
     if reg.get("verdict") not in (None, "pass"):
         reasons.append(f"the field's pitch {reg['pitch_mm'].value:.5f} +- "
                        f"{reg['pitch_mm'].U:.5f} mm is {reg['verdict']}")
@@ -461,7 +463,7 @@ def _areal_result(m: AreaMap, design: Design, tol: Tolerances, opts: CheckOption
         verdict=verdict, dimples=dimples, pitch=reg, leveling=leveling, scan=scan,
         polarity=pol, polarity_source=pol_src, tolerances=tol, design=design,
         reasons=reasons, notes=[], skipped=skipped, kind="areal", partial=partial,
-        uncertainty={"k": K, "lateral_u_pct": opts.lateral_u_pct},
+        uncertainty={"k": K, "lateral_u_pct": opts.lateral_u_pct, "z_u_pct": opts.z_u_pct},
         _overview=(-zl[::step, ::step] * 1e3 * 1.0,
                    (float(ext[:, 0].min()), float(ext[:, 0].max()),
                     float(ext[:, 1].min()), float(ext[:, 1].max()))),

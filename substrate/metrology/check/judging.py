@@ -37,6 +37,7 @@ _SETTLE = {
     "form": "a finer or less noisy scan of this dimple",
     "level": "a scan with more land beside the dimples",
     "lateral": "a lateral calibration of the instrument (--lateral-u-pct)",
+    "z_scale": "a height calibration of the instrument (--z-u-pct)",
     "position": "a finer scan, or an areal map",
 }
 
@@ -135,6 +136,9 @@ def judge_dimple(
     R, hR, bR, h, hh, bh = _family(s, e_lo, e_hi, level_u, lat)
     R0, h0 = cap.radius_mm, cap.sag_mm
     t_r = R0 * tol.radius_pct / 100
+    zu = opts.z_u_pct / 100
+    if zu:  # a height scale error k: sag k h, radius about -k R (the rim held)
+        bR["z_scale"], bh["z_scale"] = R * zu, h * zu
     qR = measured(R, bR, R0 - t_r, R0 + t_r)
     qh = measured(h * 1e3, {k: v * 1e3 for k, v in bh.items()}, (h0 * 1e3 - tol.sag_um),
                   (h0 * 1e3 + tol.sag_um))
@@ -199,15 +203,15 @@ def settle_hint(d: DimpleResult) -> str | None:
     return _SETTLE["apex_offset"]
 
 
-def summary_reasons(dimples: list[DimpleResult], skipped: list[dict[str, Any]]) -> list[str]:
+def summary_reasons(dimples: list[DimpleResult], skipped: list[dict[str, Any]],
+                    nothing: str = "the scan crosses no whole dimple") -> list[str]:
     """Why the scan does not pass, if it does not: nothing checked, dimples proven out or
     not proven in."""
     reasons = []
     whole = [d for d in dimples if not d.missing]
     if not whole:
         reasons.append(
-            "the scan crosses no whole dimple"
-            + (f" ({len(skipped)} cut by the scan ends or set aside)" if skipped else "")
+            nothing + (f" ({len(skipped)} cut by the scan ends or set aside)" if skipped else "")
         )
     for verdict, word in (("fail", "out of tolerance"), ("inconclusive", "not proven in "
                                                                           "tolerance")):

@@ -229,7 +229,8 @@ def _result(lm: LineMeasurement, dimples: list[DimpleResult], pitch: dict[str, A
         uncertainty={"k": 2.0, "apex_tol_um": opts.apex_tol_um,
                      "tip_u_um": None if opts.tip_u_um is None else opts.tip_u_um,
                      "tip_u_rule": "10 % of the tip radius" if opts.tip_u_um is None else None,
-                     "lateral_u_pct": opts.lateral_u_pct, "stage_u_um": opts.stage_u_um},
+                     "lateral_u_pct": opts.lateral_u_pct, "z_u_pct": opts.z_u_pct,
+                     "stage_u_um": opts.stage_u_um},
     )
 
 

@@ -83,11 +83,14 @@ class CheckOptions:
     tip_u_um: float | None = None
     #: standard uncertainty of the lateral scale, percent
     lateral_u_pct: float = 0.02
+    #: standard uncertainty of the height scale, percent (0: the instrument's height
+    #: calibration taken as exact; give the step-height standard's)
+    z_u_pct: float = 0.0
     #: standard uncertainty of a stated line position (stage coordinates, --line), um
     stage_u_um: float = 2.0
 
     def __post_init__(self) -> None:
-        for name in ("apex_tol_um", "tip_u_um", "lateral_u_pct", "stage_u_um"):
+        for name in ("apex_tol_um", "tip_u_um", "lateral_u_pct", "z_u_pct", "stage_u_um"):
             v = getattr(self, name)
             if v is None and name == "tip_u_um":
                 continue
