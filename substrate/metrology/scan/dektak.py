@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import ScanCorrupt
-from .base import HEAD_BYTES, Scan, read_bytes
+from .base import HEAD_BYTES, Scan, read_bytes, short
 from .surfacetopography import tip_radius_um, topography
 from .units import parse_unit, unit_factor_mm
 
@@ -45,7 +45,9 @@ def read(path: Path, raw: bytes, **_: Any) -> Scan:
     raw = read_bytes(path) if len(raw) >= HEAD_BYTES else raw
     if not raw.endswith((b"\n", b"\r")):
         tail = raw.rstrip().rsplit(b"\n", 1)[-1].decode("latin-1").strip()
-        raise ScanCorrupt(f"{path}: the last line {tail!r} is incomplete: the file is truncated")
+        raise ScanCorrupt(
+            f"{path}: the last line {short(tail, 40)} is incomplete: the file is truncated"
+        )
     _, t = topography(path, raw, format_known=True)
     if t.dim != 1:
         raise ScanCorrupt(f"{path}: a Dektak CSV with {t.dim}-D data is not a line scan")

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import ScanCorrupt, ScanNotRecognised
-from .base import AreaMap, Scan
+from .base import AreaMap, Scan, short
 from .units import unit_factor_mm
 
 __all__ = ["format", "matches", "read", "tip_radius_um", "topography"]
@@ -61,7 +61,7 @@ def topography(path: Path, raw: bytes, *, format_known: bool = False) -> tuple[s
             or isinstance(e, CorruptFile)
             or any(v == "YES" for v in _magic(raw).values())
         )
-        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        msg = str(e).strip().splitlines()[0][:120] if str(e).strip() else type(e).__name__
         raise (ScanCorrupt if known else ScanNotRecognised)(
             f"{path}: cannot read as a scan ({type(e).__name__}: {msg})"
         ) from None
@@ -86,7 +86,7 @@ def _check_zip(path: Path) -> None:
         raise ScanCorrupt(f"{path}: the ZIP container is truncated or damaged ({msg})") from None
     if bad is not None:
         raise ScanCorrupt(
-            f"{path}: member {bad!r} of the ZIP container is damaged (CRC mismatch)"
+            f"{path}: member {short(bad, 40)} of the ZIP container is damaged (CRC mismatch)"
         )
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ...errors import ScanCorrupt
+from .base import short
 
 __all__ = ["parse_unit", "unit_factor_mm"]
 
@@ -70,6 +71,6 @@ def unit_factor_mm(unit: str) -> float:
     key = parse_unit(unit)
     if key is None:
         raise ScanCorrupt(
-            f"unit={unit!r} must be a length unit ({', '.join(sorted(_UNIT_MM))})"
+            f"unit={short(unit, 30)} must be a length unit ({', '.join(sorted(_UNIT_MM))})"
         )
     return _UNIT_MM[key]
