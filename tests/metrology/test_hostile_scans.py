@@ -215,3 +215,24 @@ def test_random_crops_and_garbage_end_in_a_verdict_or_one_line(tmp_path, capsys,
         assert err.count("\n") == 1 and err.startswith("substrate: error: "), err
     if out:
         assert json.loads(out)["verdict"] in ("pass", "fail", "inconclusive")
+
+
+# -- areal maps of nothing ------------------------------------------------------------------
+@pytest.mark.parametrize("what", ["unmeasured", "flat", "noise", "huge", "spikes", "one row"])
+def test_maps_without_dimples_say_so_in_one_line(tmp_path, capsys, design_file, what):
+    import SurfaceTopography as st
+
+    rng = np.random.default_rng(3)
+    z = {
+        "unmeasured": np.full((60, 50), np.nan),
+        "flat": np.zeros((60, 50)),
+        "noise": rng.normal(size=(300, 300)) * 100,
+        "huge": rng.normal(size=(100, 100)) * 1e12,
+        "spikes": np.where(rng.random((400, 400)) < 0.01, -500.0, 0.0),
+        "one row": rng.normal(size=(500, 3)),
+    }[what]
+    p = tmp_path / "m.x3p"
+    st.Topography(np.ma.masked_invalid(z * 1e-6), (z.shape[0] * 1e-5, z.shape[1] * 1e-5),
+                  unit="m").to_x3p(str(p))
+    err = _one_line_error(capsys, p, "--design", design_file)
+    assert "no whole dimple" in err or "too small" in err

@@ -58,6 +58,14 @@ class _Frame:
     """Map coordinates (mm) <-> part coordinates."""
 
     def __init__(self, m: AreaMap, design: Design, origin: Any, map_frame: str) -> None:
+        if origin is not None and not all(math.isfinite(float(v)) for v in origin):
+            from ...errors import OptionError
+
+            raise OptionError(f"origin=({origin[0]:g}, {origin[1]:g}) must be finite (mm)")
+        if map_frame not in ("part", "master"):
+            from ...errors import OptionError
+
+            raise OptionError(f"map_frame={map_frame!r} must be part or master")
         self.x0, self.y0 = (float(origin[0]), float(origin[1])) if origin else (m.x0_mm, m.y0_mm)
         self.dx, self.dy = m.dx_mm, m.dy_mm
         self.mirror = map_frame == "master"

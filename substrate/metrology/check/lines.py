@@ -42,10 +42,12 @@ class LineGeometry:
 
     @classmethod
     def from_points(cls, x0: float, y0: float, x1: float, y1: float) -> LineGeometry:
-        d = math.hypot(x1 - x0, y1 - y0)
-        if not d > 0:
-            from ...errors import OptionError
+        from ...errors import OptionError
 
+        d = math.hypot(x1 - x0, y1 - y0)
+        if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
+            raise OptionError(f"line=({x0:g}, {y0:g}, {x1:g}, {y1:g}) must be finite (mm)")
+        if not d > 0:
             raise OptionError(f"line=({x0:g}, {y0:g}, {x1:g}, {y1:g}) must have two "
                               "different points")
         return cls((x0, y0), ((x1 - x0) / d, (y1 - y0) / d), True)

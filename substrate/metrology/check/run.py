@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import csv
 import io
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from ...errors import ScanCorrupt
 from ...io import atomic_write_bytes
@@ -21,9 +24,12 @@ __all__ = ["check_files", "write_csv", "write_reports"]
 
 
 def _guarded(what: str, fn: Callable[[], Any]) -> Any:
-    """Run a check step; a numerical failure on a pathological scan is one line (exit 2)."""
+    """Run a check step; a numerical failure on a pathological scan is one line (exit 2),
+    and numpy's warnings on empty or undefined slices stay quiet (their cases are handled)."""
     try:
-        return fn()
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return fn()
     except (ValueError, ArithmeticError, IndexError, ImportError) as e:
         from ...errors import SubstrateError
 
