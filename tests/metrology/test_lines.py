@@ -111,3 +111,22 @@ def test_line_count_must_match_the_scans(kit, tmp_path, capsys, design_file):
     err = capsys.readouterr().err
     assert code == 2 and "--line is given 1 times for 2 scans" in err
     assert err.count("\n") == 1
+
+
+def test_a_stated_line_moves_the_apex_tolerance_with_it(kit, tmp_path, capsys, design_file):
+    """A row scanned 70 um off its apexes on purpose: stated with --line, the tolerance is
+    counted from there; unstated, the same tolerance cannot cover it."""
+    design = preset("1.0mm")
+    (p, pts, offs), _ = _pair(kit, tmp_path, design, 0.07, 0.0)
+    start = np.array([float(v) for v in pts[:2]])
+    end = np.array([float(v) for v in pts[2:]])
+    code = main(["check", str(p), "--design", str(design_file), "--json", "--apex-tol-um", "5"])
+    alone = json.loads(capsys.readouterr().out)
+    assert code == 3 and alone["verdict"] == "inconclusive"
+    code = main(["check", str(p), "--design", str(design_file), "--json", "--apex-tol-um", "5",
+                 "--line", *map(str, (*start, *end))])
+    res = json.loads(capsys.readouterr().out)
+    assert code == 0 and res["verdict"] == "pass", res["reasons"]
+    for d in res["dimples"]:
+        lo, hi = d["apex_offset_range_um"]
+        assert lo <= 70.0 <= hi and hi - lo <= 10.0 + 1e-6
