@@ -21,7 +21,8 @@ Modules: :mod:`.measure` (polarity, candidates, land, sections) on the numerics 
 :mod:`.fitting`; :mod:`.offsets` (what the line's geometry allows of e); :mod:`.judging`
 (quantities with uncertainties); :mod:`.decision` (the rule); :mod:`.lattice` (positions,
 pitch); :mod:`.lines` (several scans of one part); :mod:`.result`; :mod:`.report` (the PNG);
-:mod:`.params` (fixed numbers and the operator's inputs). Areal maps: :mod:`.areal`.
+:mod:`.params` (fixed numbers and the operator's inputs). Areal maps: :mod:`.areal` on the
+numerics of :mod:`.areal_fit`. Files to results (what the command runs): :mod:`.run`.
 """
 
 from __future__ import annotations
