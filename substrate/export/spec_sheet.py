@@ -25,7 +25,9 @@ from ..io import atomic_write_bytes, atomic_write_text
 from ..model.design import Design
 from ..optics import tolerance_in_degrees
 from ..version import __version__
-from .spec_drawing import FONT, PAGE_IN, draw_file_pages, draw_page1
+from .spec_layout import FONT, PAGE_PT
+from .spec_order import order_data
+from .spec_pages import draw_pages
 
 log = logging.getLogger(__name__)
 
@@ -57,11 +59,16 @@ def _rows(design: Design) -> tuple[int, list[int]]:
 
 
 def _optics(design: Design) -> dict[str, float] | None:
+    """The direction errors the tolerances allow; ``combined_deg`` is the largest of the
+    cases (each tolerance alone at the design rim, both at their limits)."""
     try:
-        return {k: float(v) for k, v in tolerance_in_degrees(design).items()}
+        out = {k: float(v) for k, v in tolerance_in_degrees(design).items()}
     except Exception as e:  # a failure of the optics model must not stop the order package
         log.warning("optics tolerance_in_degrees failed: %s", e)
         return None
+    out["combined_deg"] = max(out["worst_case_deg"], out["from_radius_deg"],
+                              out["from_sag_deg"])
+    return out
 
 
 def _lens_array(design: Design) -> dict[str, Any]:
@@ -99,14 +106,72 @@ def _lens_array(design: Design) -> dict[str, Any]:
 
 def _plate(design: Design) -> dict[str, Any]:
     w, h = design.size_mm  # type: ignore[misc]
+    o = design.order
     return {
         "plate_size_mm": [w, h],
         "thickness_mm": design.base_thickness_mm,
         "margin_mm": design.margin_mm,
-        "material": None,
-        "material_note": (
-            "not part of the design: agree with the vendor (e.g. nickel shim, glass, polymer)"
-        ),
+        "material": o.replica_material if o.deliverable != "master" else o.master_material,
+        "master_material": o.master_material,
+    }
+
+
+def _lattice(design: Design) -> dict[str, Any]:
+    """Lattice vectors and phase (part coordinates): centre = origin + i a + j b."""
+    lat = design.lattice
+    a, b = lat.basis
+    first = lat.centers[0] if len(lat) else np.array([np.nan, np.nan])
+    return {"a_mm": [float(a[0]), float(a[1])], "b_mm": [float(b[0]), float(b[1])],
+            "origin_mm": [float(first[0]), float(first[1])],
+            "origin_axial": [int(x) for x in lat.axial[0]] if len(lat) else None,
+            "note": "every dimple centre is origin + i a + j b (integers i, j); the list is "
+                    "the dimple centres CSV; the master's files are mirrored, x = W - x"}
+
+
+#: (process, file roles in preference order, what to use and why)
+_CAD_FORMS = (
+    ("Diamond machining or milling of the master",
+     ("master_step", "master_cell_step"),
+     "the master STEP: one solid, exact spherical faces (or the unit cell with the lattice "
+     "table, where the CAM instances one cap)"),
+    ("Grayscale lithography or laser writing",
+     ("master_grayscale_gds", "substrate_grayscale_gds", "heightmap_png"),
+     "the grayscale GDSII (one cell per dimple as height-level contours, the lattice as "
+     "array references, fiducials): kilobytes where a flat raster is gigabytes; the 16-bit "
+     "height map for raster writers"),
+    ("Opening or quoting in free CAD (FreeCAD)",
+     ("master_assembly_step", "master_cell_step", "master_step"),
+     "the unit cell or the STEP assembly (one cap instanced on the lattice) open in seconds; "
+     "the single solid of a large sheet takes minutes (bench/README.md)"),
+    ("Optical design", ("zemax_grid_sag", "sag_xyz"),
+     "the Zemax grid sag or the x-y-z sag table of one cell"),
+    ("Inspection", ("profile_reference_row_x", "profile_reference_row_60", "substrate_stl"),
+     "the reference profiles with substrate check (the acceptance criterion); the STL for "
+     "3-D comparison within its stated chordal error (manifest: vertex placement)"),
+    ("Mask", ("mask_pdf", "mask_gds", "mask_dxf", "mask_svg"),
+     "PDF for printing film at 100 %; GDSII (1 um user unit, layer map) for chrome masks"),
+)
+
+
+def _cad_forms(artifacts: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    out = []
+    for process, roles, use in _CAD_FORMS:
+        files = [artifacts[r]["path"] for r in roles if r in artifacts]
+        out.append({"process": process, "files": files,
+                    "use": use + ": " + (", ".join(files) if files else "not in this build")})
+    return out
+
+
+def _title_block(design: Design, od: dict[str, Any]) -> dict[str, Any]:
+    o, val = design.order, od["values"]
+    coat = (f"{o.coating_metal} {o.coating_thickness_nm:g} nm, {o.overcoat}"
+            if o.deliverable == "coated_substrate" else "uncoated")
+    return {
+        "title": "Reflectance substrate: hex array of spherical mirrors",
+        "part_number": val["part_number"], "revision": o.revision, "quantity": o.quantity,
+        "material": f"{_plate(design)['material'].split(',')[0]}; {coat.split(' (')[0]}",
+        "design": design.name, "design_sha256": _design_sha256(design),
+        "units": "mm, um where marked; angles deg", "tool": f"substrate {__version__}",
     }
 
 
@@ -187,12 +252,22 @@ def spec_data(
 ) -> dict[str, Any]:
     """Every number of the spec sheet, JSON-ready; the PDF draws exactly these."""
     artifacts = artifacts or {}
+    fids = [dict(f) for f in (fiducials or [])]
+    od = order_data(design, artifacts, fids)
+    la = _lens_array(design)
     return {
         "title": f"Spec sheet: {design.name}",
+        "subtitle": (f"{la['type']}; design {design.name}, sha256 "
+                     f"{_design_sha256(design)[:16]}; substrate {__version__}; "
+                     "all lengths mm unless marked"),
+        "title_block": _title_block(design, od),
+        "order": od,
+        "lattice": _lattice(design),
+        "cad_forms": _cad_forms(artifacts),
         "tool": {"name": "substrate", "version": __version__},
         "design_name": design.name,
         "design_sha256": _design_sha256(design),
-        "lens_array": _lens_array(design),
+        "lens_array": la,
         "substrate": _plate(design),
         "lighting": _lighting(design),
         "tolerances": _tolerances(design),
@@ -200,7 +275,7 @@ def spec_data(
         "polarities_built": list(polarities),
         "replication": _replication(artifacts, polarities),
         "datum": _datum(design),
-        "fiducials": [dict(f) for f in (fiducials or [])],
+        "fiducials": fids,
         "height_maps": _height_maps(artifacts),
         "files": _files(artifacts),
         "files_note": "the spec sheet's own two files are listed in manifest.json, not here",
@@ -213,22 +288,23 @@ def write_spec_json(data: dict[str, Any], path: str | Path) -> Path:
 
 
 def write_spec_pdf(design: Design, data: dict[str, Any], path: str | Path) -> Path:
-    """The two-page A4 spec sheet as PDF (deterministic bytes: no dates, embedded TrueType)."""
+    """The A4 spec sheet as PDF (deterministic bytes: no dates, embedded TrueType)."""
     import matplotlib
     from matplotlib.backends.backend_pdf import PdfPages
     from matplotlib.figure import Figure
 
     rc = {"pdf.fonttype": 42, "font.family": FONT, "svg.hashsalt": "substrate",
           "pdf.compression": 6, "path.simplify": False}
+    size_in = (PAGE_PT[0] / 72, PAGE_PT[1] / 72)
     buf = io.BytesIO()
     with matplotlib.rc_context(rc):
+        # a first pass counts the pages ("sheet n of N"), the second draws them
+        total = draw_pages(design, data, lambda: (Figure(figsize=size_in), lambda f: None), 0)
         meta = {"Title": data["title"], "Creator": f"substrate {__version__}",
                 "Producer": f"substrate {__version__} (matplotlib)", "CreationDate": None,
                 "ModDate": None}
         with PdfPages(buf, metadata=meta) as pdf:
-            fig = Figure(figsize=PAGE_IN)
-            draw_page1(fig, design, data)
-            pdf.savefig(fig)
-            pages = 1 + draw_file_pages(lambda: (Figure(figsize=PAGE_IN), pdf.savefig), data)
+            pages = draw_pages(design, data, lambda: (Figure(figsize=size_in), pdf.savefig),
+                               total)
     log.info("spec sheet %s: %d pages", Path(path).name, pages)
     return atomic_write_bytes(path, buf.getvalue())

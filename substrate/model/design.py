@@ -24,6 +24,7 @@ from .constants import TOL
 from .geometry import Cap
 from .lattice import Lattice, hex_lattice
 from .limits import LIMITS, MAX_DESIGN_DIMPLES, check_number, show
+from .order import Order, order_from
 from .polarity import Polarity
 
 __all__ = ["Design", "Tolerances", "PRESETS", "DEFAULT_PRESET", "preset", "load_design",
@@ -89,6 +90,9 @@ class Design:
     pin_holes: bool = False
     pin_diameter_mm: float = 2.0
     tolerances: Tolerances = field(default_factory=Tolerances)
+    #: what is delivered, materials, coating, process tolerances, acceptance (the ``[order]``
+    #: table, :mod:`substrate.model.order`)
+    order: Order = field(default_factory=Order)
 
     def __post_init__(self) -> None:
         self._check_name()
@@ -98,6 +102,8 @@ class Design:
         self._set_marks()
         if isinstance(self.tolerances, dict):
             self._set("tolerances", _tolerances_from(self.tolerances))
+        if not isinstance(self.order, Order):
+            self._set("order", order_from(self.order))
         self._check_thickness()
         self._set_field()
         self._check_touching()
@@ -324,10 +330,25 @@ class Design:
                 continue
             if isinstance(v, Tolerances):
                 v = dataclasses.asdict(v)
+            elif isinstance(v, Order):
+                v = v.to_dict()
             elif isinstance(v, tuple):
                 v = list(v)
             out[f.name] = v
         return out
+
+    def scaled(self, k: float) -> Design:
+        """The design with every length ``k`` times larger (tolerances and order kept): the
+        size a generation is made at so that, after its shrinkage, the next one meets the
+        design (see :meth:`Order.scale`)."""
+        if k == 1.0:
+            return self
+        names = ("dimple_diameter_mm", "pitch_mm", "margin_mm", "base_thickness_mm",
+                 "fiducial_size_mm", "fiducial_height_mm", "pin_diameter_mm")
+        changes: dict[str, Any] = {n: getattr(self, n) * k for n in names}
+        if self.rows is None:
+            changes["size_mm"] = (self.size_mm[0] * k, self.size_mm[1] * k)
+        return self.replace(**changes)
 
     def replace(self, **changes: Any) -> Design:
         """A copy with some fields changed (re-validated)."""
@@ -352,6 +373,8 @@ class Design:
             raise DesignError(f"{source}: dimple_diameter_mm is required")
         if "tolerances" in data:
             data["tolerances"] = _tolerances_from(data["tolerances"], source=source)
+        if "order" in data:
+            data["order"] = order_from(data["order"], source=source)
         if "size_mm" in data and isinstance(data["size_mm"], list):
             data["size_mm"] = tuple(data["size_mm"])
         return cls(**data)

@@ -58,7 +58,7 @@ def test_spec_sheet_pdf_has_the_derived_numbers(package, expected_numbers, small
     text = pdf_text(pdf)
     for what, value in expected_numbers.items():
         assert value in text, f"{what} {value!r} not in the PDF text"
-    for word in ("Tolerances", "Polarity and replication", "first replica", "second replica",
+    for word in ("Tolerances", "Materials and replication", "first replica", "master",
                  "Datum", "Fill factor", "Dimple count", "F1", "F2"):
         assert word in text
     t = small_design().tolerances
@@ -91,6 +91,7 @@ def test_spec_sheet_json_carries_the_same_numbers(package, small_design, cap, he
     assert js["tolerances"]["sag_um"] == small_design().tolerances.sag_um
     gens = [r["generation"] for r in js["replication"]]
     assert gens == ["master", "first replica", "second replica"]
+    assert [g["name"] for g in js["order"]["generations"]] == ["master", "first replica"]
     assert js["height_maps"]["heightmap_png"]["pixel_um"] == 20.0
     assert [f["id"] for f in js["fiducials"]] == ["F1", "F2"]
 
@@ -100,7 +101,7 @@ def test_spec_sheet_pdf_renders_and_repeats_exactly(package, tmp_path):
 
     pdf = package.out_dir / package.artifacts["spec_sheet_pdf"]["path"]
     doc = pdfium.PdfDocument(str(pdf))
-    assert len(doc) == 2
+    assert len(doc) >= 3
     w, h = doc[0].get_size()
     assert (round(w), round(h)) == (595, 842)  # A4 in points
     img = np.asarray(doc[0].render(scale=0.5).to_pil().convert("L"), float)

@@ -1,0 +1,195 @@
+"""Text layout of the spec sheet: measured, wrapped and flowed, so that nothing overlaps and
+nothing is cut.
+
+Every string is measured with the font the PDF embeds (matplotlib's own text-to-path
+metrics), wrapped at word boundaries to its column (a token longer than the column, such
+as a sha256, is broken between characters), and placed by :class:`Flow` top to bottom into
+rectangular frames; a block that does not fit the rest of a frame starts the next one, and
+the next page when the frames run out. Coordinates are PDF points (1/72 inch), origin at
+the lower left of the A4 page.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
+
+__all__ = ["PAGE_PT", "FONT", "MONO", "width_pt", "wrap", "Block", "heading", "rows", "para",
+           "Frame", "Flow", "page_axes", "LINE"]
+
+#: A4 portrait (points)
+PAGE_PT = (595.28, 841.89)
+FONT = "DejaVu Sans"
+MONO = "DejaVu Sans Mono"
+#: line pitch, in font sizes (DejaVu's glyph box is 1.17 em high: lines never touch)
+LINE = 1.28
+
+
+@lru_cache(maxsize=8)
+def _prop(mono: bool, bold: bool, size: float):
+    from matplotlib.font_manager import FontProperties
+
+    return FontProperties(family=MONO if mono else FONT, weight="bold" if bold else "normal",
+                          size=size)
+
+
+@lru_cache(maxsize=20_000)
+def width_pt(text: str, size: float, *, mono: bool = False, bold: bool = False) -> float:
+    """Advance width of ``text`` (points) at ``size`` points, as the PDF will set it."""
+    from matplotlib.textpath import text_to_path
+
+    if not text:
+        return 0.0
+    w, _, _ = text_to_path.get_text_width_height_descent(text, _prop(mono, bold, size),
+                                                         ismath=False)
+    return float(w)
+
+
+def _break_token(tok: str, width: float, size: float, mono: bool, bold: bool) -> list[str]:
+    out, cur = [], ""
+    for ch in tok:
+        if cur and width_pt(cur + ch, size, mono=mono, bold=bold) > width:
+            out.append(cur)
+            cur = ch
+        else:
+            cur += ch
+    return out + [cur] if cur else out
+
+
+def wrap(text: str, width: float, size: float, *, mono: bool = False,
+         bold: bool = False) -> list[str]:
+    """Lines of ``text`` no wider than ``width`` points (every character kept)."""
+    lines: list[str] = []
+    for para_ in text.split("\n"):
+        cur = ""
+        for word in para_.split(" "):
+            trial = f"{cur} {word}" if cur else word
+            if width_pt(trial, size, mono=mono, bold=bold) <= width:
+                cur = trial
+                continue
+            if cur:
+                lines.append(cur)
+            if width_pt(word, size, mono=mono, bold=bold) <= width:
+                cur = word
+            else:
+                parts = _break_token(word, width, size, mono, bold)
+                lines += parts[:-1]
+                cur = parts[-1] if parts else ""
+        lines.append(cur)
+    return lines
+
+
+@dataclass
+class Block:
+    """Lines of text placed together (never split over two frames): each line is
+    ``(dx, text, size, style, right_text)``; ``style``: "h" bold, "m" mono, "n" grey. A
+    right-hand text starts at ``value_frac`` of the frame width, in ``right_style``."""
+
+    lines: list[tuple[float, str, float, str, str]] = field(default_factory=list)
+    gap_before: float = 0.0
+    value_frac: float = 0.42
+    right_style: str = ""
+
+    def height(self) -> float:
+        return self.gap_before + sum(LINE * ln[2] for ln in self.lines)
+
+
+def heading(text: str, size: float = 9.0) -> Block:
+    return Block([(0.0, text, size, "h", "")], gap_before=0.5 * size)
+
+
+def rows(items: list[tuple[str, str]], width: float, *, size: float = 7.0,
+         label_frac: float = 0.42, mono_values: bool = False) -> list[Block]:
+    """Label/value rows: the label on the left (wrapped to its share), the value in the
+    rest (wrapped); a row is one block."""
+    lw = width * label_frac - 4.0
+    vw = width * (1 - label_frac)
+    out = []
+    for label, value in items:
+        indent = 3.0 * (len(label) - len(label.lstrip(" ")))
+        label = label.strip()
+        ll = wrap(label, lw - indent, size)
+        vl = wrap(value, vw, size, mono=mono_values) if value else []
+        n = max(len(ll), len(vl))
+        lines = []
+        for i in range(n):
+            lab = ll[i] if i < len(ll) else ""
+            val = vl[i] if i < len(vl) else ""
+            lines.append((indent, lab, size, "", val))
+        out.append(Block(lines, value_frac=label_frac, right_style="m" if mono_values else ""))
+    return out
+
+
+def para(text: str, width: float, *, size: float = 7.0, style: str = "",
+         indent: float = 0.0) -> Block:
+    mono = style == "m"
+    return Block([(indent, t, size, style, "") for t in wrap(text, width - indent, size,
+                                                             mono=mono)])
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A column on a page: left edge, top, bottom (points) and width."""
+
+    x: float
+    top: float
+    bottom: float
+    width: float
+
+
+def page_axes(fig):
+    """An invisible axes over the whole page in points."""
+    ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
+    ax.axis("off")
+    ax.set_xlim(0, PAGE_PT[0])
+    ax.set_ylim(0, PAGE_PT[1])
+    return ax
+
+
+class Flow:
+    """Places blocks into frames in order; ``new_page()`` returns the next page's axes and
+    frames once the current page's frames are full."""
+
+    def __init__(self, frames: list[Frame], ax, new_page: Callable[[], tuple[Any, list[Frame]]]):
+        self.frames, self.ax, self._new_page = list(frames), ax, new_page
+        self.i = 0
+        self.y = self.frames[0].top
+        self.pages = 1
+
+    def next_frame(self) -> None:
+        self.i += 1
+        if self.i >= len(self.frames):
+            self.ax, frames = self._new_page()
+            self.frames, self.i = list(frames), 0
+            self.pages += 1
+        self.y = self.frames[self.i].top
+
+    def add(self, block: Block) -> None:
+        fr = self.frames[self.i]
+        gap = block.gap_before if self.y < fr.top else 0.0
+        if self.y - gap - (block.height() - block.gap_before) < fr.bottom:
+            self.next_frame()
+            fr = self.frames[self.i]
+            gap = 0.0
+        self.y -= gap
+        for dx, text, size, style, right in block.lines:
+            kw: dict[str, Any] = dict(fontsize=size, va="top", parse_math=False)
+            if style == "h":
+                kw["fontweight"] = "bold"
+            elif style == "m":
+                kw["family"] = MONO
+            elif style == "n":
+                kw["color"] = "0.3"
+            if text:
+                self.ax.text(fr.x + dx, self.y, text, **kw)
+            if right:
+                self.ax.text(fr.x + fr.width * block.value_frac, self.y, right, fontsize=size,
+                             va="top", parse_math=False,
+                             family=MONO if block.right_style == "m" else FONT)
+            self.y -= LINE * size
+
+    def extend(self, blocks: list[Block]) -> None:
+        for b in blocks:
+            self.add(b)

@@ -1,0 +1,403 @@
+"""The order part of the spec sheet: the design's ``[order]`` table with every derived value
+filled in, in the words a vendor quotes from (deliverable, replication chain with as-made
+and as-used numbers, coating, surface, rim, plate, datums, position, fiducials, which file
+governs, acceptance, mask, handling), as JSON-ready sections (:func:`order_data`) and as
+label/value rows for the PDF (:func:`order_sections`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from registration.fiducials import (
+    ARM_WIDTH,
+    VERNIER_BAR_MM,
+    VERNIER_INDEX_MM,
+    VERNIER_LENGTH_MM,
+    VERNIER_PITCH_MM,
+    VERNIER_STEP_MM,
+)
+
+from ..model.design import Design
+from ..optics import lighting_polar_rad
+from .mask_template import DEFAULT_SAMPLES
+
+__all__ = ["order_data", "order_sections", "registration_budget", "GENERATION_NAMES"]
+
+GENERATION_NAMES = ("master", "first replica", "second replica", "third replica",
+                    "fourth replica", "fifth replica", "sixth replica", "seventh replica",
+                    "eighth replica", "ninth replica")
+DELIVERABLE_TEXT = {
+    "coated_substrate": "moulded substrate with its reflective coating (the mirror array)",
+    "substrate": "moulded substrate, uncoated",
+    "master": "the master itself (convex caps)",
+}
+
+
+def registration_budget(design: Design) -> dict[str, float]:
+    """The mask registration budget (README): half a mask sample of the direction map,
+    less the shape's lighting tolerance in quadrature, as a lateral offset (um)."""
+    cap = design.cap
+    half_deg = math.degrees(float(lighting_polar_rad(cap.radius_mm,
+                                                     cap.rim_radius_mm / DEFAULT_SAMPLES)))
+    lit = design.tolerances.lighting_deg
+    budget_deg = math.sqrt(max(half_deg**2 - lit**2, 0.0))
+    deg_per_um = math.degrees(2.0 / cap.center_offset_mm) * 1e-3
+    return {"half_sample_deg": half_deg, "lighting_tolerance_deg": lit,
+            "budget_deg": budget_deg, "deg_per_um": deg_per_um,
+            "budget_um": budget_deg / deg_per_um}
+
+
+def _derived(design: Design) -> dict[str, Any]:
+    """Values of the ``None`` fields of the order, from the design."""
+    o = design.order
+    budget = registration_budget(design)["budget_um"]
+    pos = o.position_um if o.position_um is not None else max(1.0, math.floor(budget / 2))
+    (x0, y0), (x1, y1) = design.field_min, design.field_max
+    half_span = 0.5 * max(x1 - x0, y1 - y0)
+    return {
+        "part_number": o.part_number or design.name,
+        "position_um": pos,
+        "cumulative_pitch_um": (o.cumulative_pitch_um if o.cumulative_pitch_um is not None
+                                else pos),
+        "rotation_deg": (o.rotation_deg if o.rotation_deg is not None
+                         else float(f"{math.degrees(pos * 1e-3 / half_span):.3g}")),
+        "rim_fillet_um": (o.rim_fillet_um if o.rim_fillet_um is not None
+                          else max(2.0, round(0.2 * design.land_mm * 1e3, 1))),
+        "inspect_parts": o.inspect_parts if o.inspect_parts is not None else o.quantity,
+    }
+
+
+def _generations(design: Design) -> list[dict[str, Any]]:
+    """Master to deliverable: polarity, material, shrinkage, scale and as-made numbers."""
+    o = design.order
+    cap = design.cap
+    n = o.mouldings
+    out = []
+    for g in range(n + 1):
+        k = o.scale(g)
+        w, h = design.size_mm  # type: ignore[misc]
+        last = g == n
+        out.append({
+            "generation": g, "name": GENERATION_NAMES[g],
+            "polarity": "convex caps (master polarity)" if g % 2 == 0
+            else "concave dimples (substrate polarity)",
+            "model_polarity": "master" if g % 2 == 0 else "substrate",
+            "material": o.master_material if g == 0 else (
+                o.replica_material if last else "intermediate: vendor's choice (e.g. nickel)"),
+            "made_by": "machined or written (see CAD forms)" if g == 0
+            else f"moulded from the {GENERATION_NAMES[g - 1]}",
+            "shrinkage_pct": o.shrinkage_pct[g - 1] if g else 0.0,
+            "scale": k, "deliverable": last,
+            "radius_mm": cap.radius_mm * k, "sag_um": cap.sag_mm * 1e3 * k,
+            "diameter_mm": design.dimple_diameter_mm * k, "pitch_mm": design.pitch_mm * k,
+            "plate_mm": [w * k, h * k], "thickness_mm": design.base_thickness_mm * k,
+        })
+    return out
+
+
+def _datums(design: Design, fiducials: list[dict[str, Any]]) -> dict[str, Any]:
+    by_id = {f["id"]: f for f in fiducials}
+    if design.order.datum_scheme == "fiducials" and "F1" in by_id and "F2" in by_id:
+        f1, f2 = by_id["F1"], by_id["F2"]
+        return {
+            "scheme": "fiducials",
+            "A": "the back face (z = 0), on three supports",
+            "B": "the line through the centres of marks F1 and F2 (the x axis)",
+            "C": "the centre of mark F1 (the origin of the A|B|C frame)",
+            "origin_part_mm": [f1["x_mm"], f1["y_mm"]],
+            "b_line_part_mm": [[f1["x_mm"], f1["y_mm"]], [f2["x_mm"], f2["y_mm"]]],
+            "conversion": (f"x_ABC = x_part - {f1['x_mm']:.4f} mm, "
+                           f"y_ABC = y_part - {f1['y_mm']:.4f} mm"),
+        }
+    return {
+        "scheme": "edges",
+        "A": "the back face (z = 0), on three supports",
+        "B": "the long edge y = 0, on two points",
+        "C": "the edge x = 0, on one point",
+        "origin_part_mm": [0.0, 0.0],
+        "conversion": "x_ABC = x_part, y_ABC = y_part",
+    }
+
+
+def _files(artifacts: dict[str, dict[str, Any]], *roles: str) -> str:
+    got = [artifacts[r]["path"] for r in roles if r in artifacts]
+    return ", ".join(got) if got else "not in this build"
+
+
+def order_data(design: Design, artifacts: dict[str, dict[str, Any]],
+               fiducials: list[dict[str, Any]]) -> dict[str, Any]:
+    """The order, every value resolved, JSON-ready (``defaults``: fields nobody set)."""
+    o = design.order
+    der = _derived(design)
+    values = {**o.to_dict(), **der, "shrinkage_pct": list(o.shrinkage_pct),
+              "inspect_lines": list(o.inspect_lines)}
+    cap = design.cap
+    budget = registration_budget(design)
+    pos = der["position_um"]
+    gens = _generations(design)
+    return {
+        "values": values,
+        "defaults": o.defaults(),
+        "derived_from_design": sorted(k for k in der if getattr(o, k) is None),
+        "deliverable": {
+            "what": DELIVERABLE_TEXT[o.deliverable], "quantity": o.quantity,
+            "generation": gens[-1]["generation"], "generation_name": gens[-1]["name"],
+            "master_delivered": o.deliver_master or o.deliverable == "master",
+            "tolerances_apply_to": ("the deliverable as delivered" if o.tolerances_apply_to
+                                    == "deliverable" else "the master"),
+        },
+        "generations": gens,
+        "compensation": ("in the files: each generation's files are drawn at its scale"
+                         if any(o.shrinkage_pct) else
+                         "by the vendor: the files are at the design (as-used) size; the "
+                         "vendor sizes the tool for their process's shrinkage"),
+        "coating": {
+            "metal": o.coating_metal, "thickness_nm": o.coating_thickness_nm,
+            "thickness_tol_pct": o.coating_thickness_tol_pct, "overcoat": o.overcoat,
+            "area": o.coated_area, "tolerances_after_coating": o.tolerances_after_coating,
+            "radius_change_share_pct": (o.coating_thickness_nm * 1e-6 / (cap.radius_mm *
+                                        design.tolerances.radius_pct / 100) * 100),
+            "focal_length_mm": cap.radius_mm / 2,
+        },
+        "position": {
+            "position_um": pos, "cumulative_pitch_um": der["cumulative_pitch_um"],
+            "rotation_deg": der["rotation_deg"], "local_pitch_um": design.tolerances.pitch_um,
+            "registration_budget_um": budget["budget_um"],
+            "mask_share_um": math.sqrt(max(budget["budget_um"]**2 - pos**2, 0.0)),
+        },
+        "datums": _datums(design, fiducials),
+        "fiducials": {
+            "height_mm": design.fiducial_height_mm, "size_mm": design.fiducial_size_mm,
+            "kind": design.fiducial_kind, "cross_arm_width_mm": ARM_WIDTH * design.fiducial_size_mm,
+            "vernier_bar_width_mm": VERNIER_BAR_MM, "vernier_bar_length_mm": VERNIER_LENGTH_MM,
+            "vernier_index_extra_mm": VERNIER_INDEX_MM, "vernier_pitch_mm": VERNIER_PITCH_MM,
+            "vernier_step_um": VERNIER_STEP_MM * 1e3,
+            "position_um": o.fiducial_position_um, "height_tol_um": o.fiducial_height_tol_um,
+            "width_tol_um": o.fiducial_width_tol_um,
+        },
+        "governing": _governing(design, artifacts),
+        "acceptance": _acceptance(design, artifacts, der),
+        "mask": _mask(design, artifacts),
+    }
+
+
+def _governing(design: Design, artifacts: dict[str, dict[str, Any]]) -> str:
+    step = _files(artifacts, "master_step", "substrate_step")
+    first = ("the STEP files (" + step + ")" if design.order.governing == "step"
+             else "the formula (R, d, lattice and fiducial table of this sheet)")
+    return (f"The surface is governed by {first}; the STEP and the formula agree exactly "
+            "(one spherical face of radius R per cap, same lattice). STL, height map, sag "
+            "tables and grayscale GDS are derived from the same model and may only be used "
+            "within their stated errors (page 3). This sheet governs everything the "
+            "geometry files do not carry: tolerances, materials, coating, edge and "
+            "orientation chamfers, cleanliness and packaging.")
+
+
+def _acceptance(design: Design, artifacts: dict[str, dict[str, Any]],
+                der: dict[str, Any]) -> dict[str, Any]:
+    o = design.order
+    refs = _files(artifacts, *[f"profile_reference_{ln}" for ln in o.inspect_lines])
+    return {
+        "instrument": o.inspect_instrument,
+        "parts": der["inspect_parts"],
+        "lines": list(o.inspect_lines), "reference_files": refs,
+        "dimples_per_line": o.inspect_dimples,
+        "rule": ("a part is accepted when `substrate check SCAN --design manifest.json` "
+                 "exits 0 for every line (every dimple crossed within radius, sag, pitch, "
+                 "form RMS and lighting tolerances); exit 1 rejects the part; exit 2 or 3 "
+                 "(unreadable or inconclusive scan) means re-measure. Simple acceptance: no "
+                 "guard band for measurement uncertainty."),
+        "other": ("roughness, cosmetic, coating, rim, plate, position and fiducials by the "
+                  "vendor's measurement record delivered with the parts (position: optical "
+                  "CMM over at least 9 dimples, field centre, corners and edge middles)"),
+    }
+
+
+def _mask(design: Design, artifacts: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    m = design.order.mask
+    text = {
+        "not_ordered": ("not part of this order: the mask artwork in the package is for the "
+                        "customer's own printing"),
+        "film": ("part of this order: a film mask printed from "
+                 f"{_files(artifacts, 'mask_pdf')} at 100 % (emulsion side as the print "
+                 "line says)"),
+        "chrome": ("part of this order: a chrome-on-glass mask written from "
+                   f"{_files(artifacts, 'mask_gds')}; layer map in "
+                   f"{_files(artifacts, 'mask_gds_layers')}"),
+    }[m]
+    return {"ordered": m != "not_ordered", "kind": m, "text": text,
+            "tone": ("drawn polygons are dark (toner on film, chrome on glass); "
+                     "everything else is clear"),
+            "gds_unit": "user unit 1 um, database unit 1 nm"}
+
+
+# -- rows of the PDF's order page -------------------------------------------------------------
+def _mark(od: dict[str, Any]):
+    defaults, derived = set(od["defaults"]), set(od["derived_from_design"])
+
+    def v(key: str, text: str) -> str:
+        if key in derived:
+            return f"{text} (default, derived)"
+        return f"{text} (default)" if key in defaults else text
+    return v
+
+
+def _deliverable_rows(od: dict[str, Any], v) -> list[tuple[str, str]]:
+    d, val = od["deliverable"], od["values"]
+    return [
+        ("Deliverable", v("deliverable", d["what"])),
+        ("Quantity", v("quantity", f"{d['quantity']} parts")),
+        ("Generation delivered", f"{d['generation_name']} (generation {d['generation']})"),
+        ("Master", v("deliver_master", "delivered with the parts" if d["master_delivered"]
+                     else "kept by the vendor for re-orders, not delivered")),
+        ("Tolerances apply to", v("tolerances_apply_to", d["tolerances_apply_to"] + (
+            ", after coating" if val["tolerances_after_coating"] else ", before coating"))),
+        ("Part number / revision", f"{val['part_number']} / {val['revision']}"),
+    ]
+
+
+def _chain_rows(od: dict[str, Any], v) -> list[tuple[str, str]]:
+    out = []
+    for g in od["generations"]:
+        tag = " = deliverable" if g["deliverable"] else ""
+        out.append((f"{g['generation']}: {g['name']}{tag}",
+                    f"{g['polarity']}; {g['material']}; {g['made_by']}"
+                    + (f", shrinkage {g['shrinkage_pct']:g} %" if g["generation"] else "")))
+        out.append(("    as made (scale {:.5f})".format(g["scale"]),
+                    f"R {g['radius_mm']:.4f} mm, sag {g['sag_um']:.2f} um, d "
+                    f"{g['diameter_mm']:.4f} mm, pitch {g['pitch_mm']:.5f} mm, plate "
+                    f"{g['plate_mm'][0]:.3f} x {g['plate_mm'][1]:.3f} mm"))
+    out.append(("Shrinkage per moulding", v("shrinkage_pct", ", ".join(
+        f"{s:g} %" for s in od["values"]["shrinkage_pct"]) or "none (no moulding)")
+        + "; linear, isotropic"))
+    out.append(("Compensation", od["compensation"]))
+    return out
+
+
+def _coating_rows(od: dict[str, Any], v) -> list[tuple[str, str]]:
+    c = od["coating"]
+    return [
+        ("Reflective coating", v("coating_metal", c["metal"])),
+        ("Thickness", v("coating_thickness_nm", f"{c['thickness_nm']:g} nm") + ", " +
+         v("coating_thickness_tol_pct", f"+/- {c['thickness_tol_pct']:g} %")),
+        ("Overcoat", v("overcoat", c["overcoat"])),
+        ("Coated area", v("coated_area", c["area"])),
+        ("Tolerances", v("tolerances_after_coating", "apply after coating" if
+                         c["tolerances_after_coating"] else "apply before coating")
+         + f"; a uniform coat moves R by its thickness, {c['radius_change_share_pct']:.2g} "
+           "% of the radius tolerance"),
+        ("Mirror focal length", f"f = R/2 = {c['focal_length_mm']:.4f} mm (each concave "
+                                "dimple, after coating)"),
+    ]
+
+
+def _surface_rows(od: dict[str, Any], v, design: Design) -> list[tuple[str, str]]:
+    val = od["values"]
+    t = design.tolerances
+    return [
+        ("Roughness", v("roughness_sq_nm", f"Sq (areal RMS) <= {val['roughness_sq_nm']:g} nm")),
+        ("  measured", v("roughness_method", val["roughness_method"])),
+        ("Cosmetic (scratch-dig)", v("scratch_dig", val["scratch_dig"])),
+        ("Form error", f"RMS <= {t.form_rms_um:g} um, " + v("form_pv_um", f"PV <= "
+                       f"{val['form_pv_um']:g} um") + " from the best-fit sphere"),
+        ("  over", v("form_aperture_pct", f"the central {val['form_aperture_pct']:g} % of "
+                     "each rim diameter (clear of the rim fillet)")),
+        ("Rim fillet", v("rim_fillet_um", f"tool or fillet radius <= {val['rim_fillet_um']:g} "
+                         "um where cap meets land")),
+        ("Land flatness", v("land_flatness_um", f"PV <= {val['land_flatness_um']:g} um about "
+                            "the land's own plane, any 5 x 5 mm of the field")),
+    ]
+
+
+def _plate_rows(od: dict[str, Any], v, design: Design) -> list[tuple[str, str]]:
+    val = od["values"]
+    w, h = design.size_mm  # type: ignore[misc]
+    return [
+        ("Plate size", f"{w:g} x {h:g} mm " + v("outline_tol_mm",
+                                                f"+/- {val['outline_tol_mm']:g} mm")),
+        ("Plate thickness", f"{design.base_thickness_mm:g} mm " + v(
+            "thickness_tol_mm", f"+/- {val['thickness_tol_mm']:g} mm")),
+        ("Flatness of the back face (A)", v("flatness_um", f"<= {val['flatness_um']:g} um")),
+        ("Edges", v("edge_chamfer_mm", f"chamfer {val['edge_chamfer_mm']:g} mm x 45 deg, "
+                    "all plate edges")),
+        ("Orientation corner", v("orientation_chamfer_mm", f"corner chamfer "
+                                 f"{val['orientation_chamfer_mm']:g} mm x 45 deg through the "
+                                 "plate at x = W, y = H (part face up, page 1); not in the "
+                                 "CAD files, whose outline is the uncut rectangle")),
+    ]
+
+
+def _datum_rows(od: dict[str, Any], v) -> list[tuple[str, str]]:
+    dat = od["datums"]
+    return [("Datum A", dat["A"]), ("Datum B", v("datum_scheme", dat["B"])),
+            ("Datum C", dat["C"]), ("A|B|C from part coordinates", dat["conversion"])]
+
+
+def _position_rows(od: dict[str, Any], v) -> list[tuple[str, str]]:
+    p = od["position"]
+    return [
+        ("Each dimple centre", v("position_um", f"within {p['position_um']:g} um (radius) of "
+                                 "nominal, relative to A|B|C")),
+        ("Pitch, neighbours", f"+/- {p['local_pitch_um']:g} um (local)"),
+        ("Pitch, cumulative", v("cumulative_pitch_um", f"+/- {p['cumulative_pitch_um']:g} um "
+                                "between any two dimples of a row")),
+        ("Lattice rotation", v("rotation_deg", f"<= {p['rotation_deg']:g} deg, rows against "
+                               "datum B")),
+        ("Registration budget", f"{p['registration_budget_um']:.1f} um in all (README): "
+                                f"{p['position_um']:g} um here, {p['mask_share_um']:.1f} um "
+                                "left for placing the mask"),
+    ]
+
+
+def _fiducial_rows(od: dict[str, Any], v) -> list[tuple[str, str]]:
+    f = od["fiducials"]
+    if f["kind"] == "none":
+        return [("Marks", "none in this design")]
+    return [
+        ("Marks F1-F4", f"{f['kind']}, {f['size_mm']:g} mm; cross arms "
+                        f"{f['cross_arm_width_mm']:g} mm wide"),
+        ("Verniers V1x-V3y", f"41 bars {f['vernier_bar_width_mm']:g} mm wide, "
+                             f"{f['vernier_bar_length_mm']:g} mm long (index bar +"
+                             f"{f['vernier_index_extra_mm']:g} mm), pitch "
+                             f"{f['vernier_pitch_mm']:g} mm; the mask's comb reads "
+                             f"{f['vernier_step_um']:g} um steps"),
+        ("Height", f"{f['height_mm'] * 1e3:g} um " + v("fiducial_height_tol_um",
+                   f"+/- {f['height_tol_um']:g} um") + ": standing on the master, recessed "
+                   "on the substrate"),
+        ("Line widths", v("fiducial_width_tol_um", f"+/- {f['width_tol_um']:g} um")),
+        ("Position", v("fiducial_position_um", f"within {f['position_um']:g} um of nominal "
+                       "relative to A|B|C (coordinates: page 3)")),
+    ]
+
+
+def order_sections(od: dict[str, Any], design: Design) -> list[tuple[str, list[tuple[str, str]]]]:
+    """(title, label/value rows) of the order page, most important first."""
+    v = _mark(od)
+    acc, mask = od["acceptance"], od["mask"]
+    val = od["values"]
+    return [
+        ("1  Deliverable, quantity, generation", _deliverable_rows(od, v)),
+        ("2  Materials and replication (as made / as used)", _chain_rows(od, v)),
+        ("3  Reflective coating", _coating_rows(od, v)),
+        ("4  Position (relative to the datums A|B|C of 7)", _position_rows(od, v)),
+        ("5-6  Surface, rim and land", _surface_rows(od, v, design)),
+        ("7  Plate and datums", _plate_rows(od, v, design) + _datum_rows(od, v)),
+        ("8  Fiducials", _fiducial_rows(od, v)),
+        ("9  Which file governs", [("", od["governing"])]),
+        ("10  Acceptance", [
+            ("Instrument", v("inspect_instrument", acc["instrument"])),
+            ("Parts measured", v("inspect_parts", f"{acc['parts']} of {val['quantity']}")),
+            ("Lines", v("inspect_lines", ", ".join(acc["lines"]) + " through the field "
+                        f"centre; references: {acc['reference_files']}")),
+            ("Dimples per line", v("inspect_dimples", f"at least {acc['dimples_per_line']} "
+                                   "whole dimples")),
+            ("Decision rule", acc["rule"]), ("Everything else", acc["other"])]),
+        ("11  Mask artwork", [("Mask", v("mask", mask["text"])), ("Tone", mask["tone"]),
+                              ("GDS units", mask["gds_unit"])]),
+        ("12  Revision, cleanliness, packaging", [
+            ("Revision", v("revision", val["revision"])),
+            ("Cleanliness", v("cleanliness", val["cleanliness"])),
+            ("Packaging", v("packaging", val["packaging"]))]),
+    ]

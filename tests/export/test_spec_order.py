@@ -1,0 +1,158 @@
+"""The spec sheet answers the twelve questions a vendor would otherwise ask (issue 11), for
+both presets, from the PDF's own text; the numbers it derives are recomputed here from the
+formulas (registration budget, focal length, as-made sizes under shrinkage)."""
+
+import math
+
+import pytest
+
+from substrate import preset
+from substrate.export.spec_sheet import spec_data, write_spec_pdf
+
+pdfplumber = pytest.importorskip("pdfplumber")
+
+
+def sheet_text(design, tmp_path) -> tuple[str, dict]:
+    from registration.fiducials import place_fiducials
+
+    data = spec_data(design, {}, fiducials=[f.to_dict() for f in place_fiducials(design)])
+    path = write_spec_pdf(design, data, tmp_path / "s.pdf")
+    with pdfplumber.open(path) as pdf:
+        text = " ".join(" ".join(p.extract_text().split()) for p in pdf.pages)
+        turned = "".join(c["text"] for p in pdf.pages for c in p.chars if not c["upright"])
+    return f"{text} {turned}", data
+
+
+def budget_um(d_mm: float, theta_deg: float = 70.0, lighting_deg: float = 1.0) -> float:
+    """README: half a 1/32 mask sample of the direction map (2 asin(rho / R) at rho = r/32),
+    less the lighting tolerance in quadrature, over 2 / (R cos(theta/2)) rad per mm."""
+    half = math.radians(theta_deg) / 2
+    R = d_mm / 2 / math.sin(half)
+    sample = math.degrees(2 * math.asin(d_mm / 2 / 32 / R))
+    deg = math.sqrt(sample**2 - lighting_deg**2)
+    return deg / (math.degrees(2 / (R * math.cos(half))) * 1e-3)
+
+
+@pytest.fixture(scope="module", params=["1.0mm", "2.3mm"])
+def preset_sheet(request, tmp_path_factory, analytic_cap):
+    d = preset(request.param)
+    text, data = sheet_text(d, tmp_path_factory.mktemp(request.param))
+    return d, text, data
+
+
+def test_1_deliverable_quantity_and_generation(preset_sheet):
+    d, text, data = preset_sheet
+    assert "moulded substrate with its reflective coating" in text
+    assert f"{d.order.quantity} parts (default)" in text
+    assert "first replica (generation 1)" in text
+    assert "the deliverable as delivered, after coating" in text
+
+
+def test_2_materials_shrinkage_and_as_made_numbers(preset_sheet, analytic_cap):
+    d, text, data = preset_sheet
+    R, h, _ = analytic_cap(d.dimple_diameter_mm)
+    assert "nickel" in text and "PMMA" in text and "shrinkage 0 %" in text
+    assert "by the vendor: the files are at the design (as-used) size" in text
+    assert f"R {R:.4f} mm, sag {h * 1e3:.2f} um" in text
+
+
+def test_2_shrinkage_scales_the_as_made_numbers(tmp_path, analytic_cap):
+    d = preset("1.0mm").replace(order={"shrinkage_pct": [0.6]})
+    text, data = sheet_text(d, tmp_path)
+    R, h, _ = analytic_cap(1.0)
+    k = 1 / (1 - 0.006)
+    assert f"as made (scale {k:.5f})" in text
+    assert f"R {R * k:.4f} mm, sag {h * 1e3 * k:.2f} um" in text  # the master
+    assert f"R {R:.4f} mm, sag {h * 1e3:.2f} um" in text  # the deliverable, as used
+    assert "in the files: each generation's files are drawn at its scale" in text
+    assert "0.6 %; linear, isotropic" in text and "0.6 % (default)" not in text
+
+
+def test_3_coating_is_specified_and_the_mirror_focal_length_given(preset_sheet, analytic_cap):
+    d, text, data = preset_sheet
+    R, _, _ = analytic_cap(d.dimple_diameter_mm)
+    for s in ("aluminium (default)", "100 nm (default), +/- 20 % (default)",
+              "SiO2, 100 nm (protected aluminium)", "whole top face", "apply after coating",
+              f"f = R/2 = {R / 2:.4f} mm"):
+        assert s in text, s
+
+
+def test_4_position_tolerances_against_the_registration_budget(preset_sheet):
+    d, text, data = preset_sheet
+    b = budget_um(d.dimple_diameter_mm)
+    pos = max(1.0, math.floor(b / 2))
+    assert f"within {pos:g} um (radius) of nominal, relative to A|B|C" in text
+    assert f"{b:.1f} um in all (README): {pos:g} um here" in text
+    assert f"{math.sqrt(b * b - pos * pos):.1f} um left for placing the mask" in text
+    assert "between any two dimples of a row" in text and "rows against datum B" in text
+    assert data["order"]["position"]["rotation_deg"] > 0
+
+
+def test_5_6_surface_rim_and_land(preset_sheet):
+    d, text, data = preset_sheet
+    land_um = (d.pitch_mm - d.dimple_diameter_mm) * 1e3
+    for s in ("Sq (areal RMS) <= 5 nm", "60-40 (MIL-PRF-13830B)", "RMS <= 0.5 um",
+              "PV <= 2 um", "central 84 % of each rim diameter",
+              f"tool or fillet radius <= {max(2.0, round(0.2 * land_um, 1)):g} um",
+              "PV <= 1 um about the land's own plane"):
+        assert s in text, s
+
+
+def test_7_plate_tolerances_datums_and_orientation(preset_sheet):
+    d, text, data = preset_sheet
+    for s in ("50 x 50 mm +/- 0.1 mm", "2 mm +/- 0.1 mm", "<= 50 um", "chamfer 0.3 mm x 45 deg",
+              "corner chamfer 3 mm x 45 deg", "orientation chamfer 3 mm",
+              "the back face (z = 0), on three supports",
+              "the line through the centres of marks F1 and F2", "the centre of mark F1",
+              "W = 50 mm", "H = 50 mm"):
+        assert s in text, s
+
+
+def test_8_fiducials_height_line_widths_and_tolerances(preset_sheet):
+    d, text, data = preset_sheet
+    s = d.fiducial_size_mm
+    assert f"cross arms {0.2 * s:g} mm wide" in text
+    assert "41 bars 0.1 mm wide" in text and "pitch 0.2 mm" in text
+    assert f"{d.fiducial_height_mm * 1e3:g} um +/- 5 um (default)" in text
+    assert "Line widths +/- 5 um" in text and "within 2 um of nominal" in text
+
+
+def test_9_10_governing_file_and_acceptance(preset_sheet):
+    d, text, data = preset_sheet
+    assert "The surface is governed by the STEP files" in text
+    assert "substrate check SCAN --design manifest.json" in text
+    assert "exits 0 for every line" in text and "exit 1 rejects the part" in text
+    assert "at least 5 whole dimples" in text and "5 of 5" in text
+
+
+def test_11_12_mask_revision_title_block_cleanliness(preset_sheet):
+    d, text, data = preset_sheet
+    assert "not part of this order" in text and "user unit 1 um, database unit 1 nm" in text
+    assert "drawn polygons are dark" in text
+    assert f"{d.name} rev A" in text and "sheet 1 of" in text
+    for s in ("Part number", "Revision", "Quantity", "Cleanliness", "Packaging",
+              "ISO 14644-1 class 7", "coated face up"):
+        assert s in text, s
+
+
+def test_sheet_defects_of_the_old_sheet_are_gone(preset_sheet, analytic_cap):
+    d, text, data = preset_sheet
+    assert "Plate (array size)" not in text
+    lt = data["lighting"]["tolerance_in_degrees"]
+    assert lt["combined_deg"] >= max(lt["from_radius_deg"], lt["from_sag_deg"])
+    assert f"{lt['combined_deg']:.3g} deg at most, of which" in text
+    p = d.pitch_mm
+    assert f"({p:.5g}, 0) mm" in text  # lattice vector a
+    assert f"({p / 2:.5g}, {p * math.sqrt(3) / 2:.5g}) mm" in text  # b
+    c0 = d.lattice.centers[0]
+    assert f"x = {c0[0]:.4f}, y = {c0[1]:.4f} mm (part)" in text  # the lattice phase
+
+
+def test_explicit_values_are_not_marked_default(tmp_path):
+    d = preset("2.3mm").replace(order={"quantity": 40, "coating_metal": "silver",
+                                       "mask": "chrome", "position_um": 7.0})
+    text, _ = sheet_text(d, tmp_path)
+    assert "40 parts" in text and "40 parts (default)" not in text
+    assert "silver" in text and "within 7 um (radius) of nominal, relative to A|B|C" in text
+    assert "(default, derived)" in text  # the rotation still is
+    assert "chrome-on-glass mask" in text
