@@ -22,7 +22,7 @@ import numpy as np
 from registration.fiducials import Circle, Stadium, outline, place_fiducials
 
 __all__ = ["Line", "Arc", "Feature", "circle_loop", "polygon_loop", "slot_loop", "mirrored",
-           "features_for"]
+           "features_for", "scaled", "made_at"]
 
 
 @dataclass(frozen=True)
@@ -136,3 +136,23 @@ def features_for(design) -> list[Feature]:
                 pieces = polygon_loop(lp)
             out.append(Feature(f"{fid.id}.{j}", pieces, kind, design.fiducial_height_mm))
     return out
+
+
+def scaled(f: Feature, k: float) -> Feature:
+    """The feature ``k`` times larger about the plate corner (outline and height)."""
+    out = []
+    for p in f.pieces:
+        if isinstance(p, Line):
+            out.append(Line((p.p0[0] * k, p.p0[1] * k), (p.p1[0] * k, p.p1[1] * k)))
+        else:
+            out.append(Arc((p.c[0] * k, p.c[1] * k), p.r * k, p.a0, p.a1))
+    return Feature(f.id, tuple(out), f.kind, f.height_mm * k)
+
+
+def made_at(design, k: float):
+    """The design and its features as a generation made ``k`` times the design size (see
+    :meth:`substrate.model.order.Order.scale`): ``(design, None)`` when ``k`` is 1, so the
+    writers place the design's own features."""
+    if k == 1.0:
+        return design, None
+    return design.scaled(k), [scaled(f, k) for f in features_for(design)]

@@ -16,6 +16,11 @@ surface model, in the polarity's file frame (mirrored for the master, see
 
 The pixel size and the height scale are in the PNG's ``tEXt`` chunks (keys starting with
 ``substrate:``), in its ``pHYs`` chunk (pixels per metre) and in the manifest entry.
+
+The registration marks and the vernier main scales are in the map too (standing on the
+master, recessed on the substrate, as in the STEP): a pixel whose centre lies inside a
+feature's outline has the feature's height. Pin holes go through the plate and are not
+drawn (their depth is outside the scale; the STEP has them).
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ from ..model.design import Design
 from ..model.polarity import Polarity
 from ..model.surface import file_height
 from ..version import __version__
+from .features import Feature, features_for, mirrored
 from .sampling import (
     DEFAULT_PIXEL_UM,
     MAX_TABLE_POINTS,
@@ -64,21 +70,65 @@ _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _TEXT_PREFIX = "substrate:"
 
 
-def _height_rows(design: Design, grid: PixelGrid, polarity: str) -> Iterator[np.ndarray]:
+def _inside(poly: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """(len(ys), len(xs)) bool: grid points strictly inside the closed polygon (even-odd)."""
+    X, Y = xs[None, :], ys[:, None]
+    out = np.zeros((len(ys), len(xs)), bool)
+    x0, y0 = poly[:, 0], poly[:, 1]
+    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+    for a, b, c, d in zip(x0, y0, x1, y1, strict=True):
+        if b == d:
+            continue
+        cond = (b > Y) != (d > Y)
+        xi = a + (Y - b) * (c - a) / (d - b)
+        out ^= cond & (X < xi)
+    return out
+
+
+def relief_features(design: Design, polarity: str,
+                    features: list[Feature] | None = None) -> list[tuple[np.ndarray, float]]:
+    """(outline in the file frame, top z in mm) of every mark and vernier bar; pins left out."""
+    feats = features_for(design) if features is None else features
+    if polarity == "master":
+        feats = [mirrored(f, design.size_mm[0]) for f in feats]
+    t = design.base_thickness_mm
+    return [(f.polyline(1e-4), f.z1(t, polarity)) for f in feats if f.kind == "mark"]
+
+
+def _paint(z: np.ndarray, xs: np.ndarray, ys: np.ndarray,
+           relief: list[tuple[np.ndarray, float]]) -> np.ndarray:
+    """``z`` with every feature's height where a pixel centre lies inside its outline."""
+    for poly, ztop in relief:
+        (bx0, by0), (bx1, by1) = poly.min(axis=0), poly.max(axis=0)
+        jx = np.nonzero((xs >= bx0) & (xs <= bx1))[0]
+        iy = np.nonzero((ys >= by0) & (ys <= by1))[0]
+        if len(jx) and len(iy):
+            sub = _inside(poly, xs[jx], ys[iy])
+            block = z[iy[0]:iy[-1] + 1, jx[0]:jx[-1] + 1]
+            block[sub] = ztop
+    return z
+
+
+def _height_rows(design: Design, grid: PixelGrid, polarity: str,
+                 relief: list[tuple[np.ndarray, float]] | None = None) -> Iterator[np.ndarray]:
     """Heights (mm) of the grid, a block of whole rows at a time, top row first."""
     step = max(1, _CHUNK_PIXELS // grid.nx)
-    x = grid.x_mm[None, :]
+    x = grid.x_mm
     for i0 in range(0, grid.ny, step):
-        y = grid.y_rows_mm(i0, min(grid.ny, i0 + step))[:, None]
-        yield file_height(design, x, y, polarity)
+        y = grid.y_rows_mm(i0, min(grid.ny, i0 + step))
+        z = file_height(design, x[None, :], y[:, None], polarity)
+        yield _paint(z, x, y, relief) if relief else z
 
 
 def height_scale(design: Design, polarity: str) -> tuple[float, float]:
-    """(z at level 0, mm per level): level 0 is the lowest height, 65535 the highest."""
-    sag = design.cap.sag_mm
+    """(z at level 0, mm per level): level 0 is the lowest height, 65535 the highest. The
+    range spans the sag, or the marks' height where that is larger."""
+    span = design.cap.sag_mm
+    if design.fiducial_kind != "none":
+        span = max(span, design.fiducial_height_mm)
     top = design.base_thickness_mm
-    z0 = top if Polarity.parse(polarity).sign > 0 else top - sag
-    return z0, sag / LEVELS
+    z0 = top if Polarity.parse(polarity).sign > 0 else top - span
+    return z0, span / LEVELS
 
 
 # -- 16-bit PNG, written row by row (no whole-image buffer, no timestamp) ------------------
@@ -136,8 +186,11 @@ def write_heightmap_png(
     *,
     pixel_um: float = DEFAULT_PIXEL_UM,
     polarity: str = "master",
+    features: list[Feature] | None = None,
 ) -> tuple[Path, dict[str, Any]]:
     """Write the plate height map as a 16-bit grayscale PNG; returns the path and its meta.
+
+    ``features`` (marks, in part coordinates) default to the design's own fiducials.
 
     Examples
     --------
@@ -154,7 +207,9 @@ def write_heightmap_png(
     pixel_mm = checked_pixel_mm(pixel_um)
     grid = plate_grid(design, pixel_mm)
     z0, dz = height_scale(design, polarity)
+    relief = relief_features(design, polarity, features)
     meta = _png_meta(grid, polarity, z0, dz)
+    meta["fiducial_outlines"] = len(relief)
     text = _png_text(design, grid, polarity, z0, dz, meta)
     ppm = round(1.0 / (pixel_mm * 1e-3))
     comp = zlib.compressobj(6, zlib.DEFLATED, 15, 9)
@@ -166,7 +221,7 @@ def write_heightmap_png(
         fh.write(_chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)))
         for k, v in text.items():
             fh.write(_chunk(b"tEXt", k.encode("latin-1") + b"\0" + v.encode("latin-1")))
-        for z in _height_rows(design, grid, polarity):
+        for z in _height_rows(design, grid, polarity, relief):
             lev = np.clip(np.rint((z - z0) / dz), 0, LEVELS).astype(np.uint16)
             lo_hi = [min(lo_hi[0], int(lev.min())), max(lo_hi[1], int(lev.max()))]
             lines, prev = _png_rows_filtered(lev, prev)

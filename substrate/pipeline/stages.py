@@ -14,6 +14,7 @@ from registration.fiducials import place_fiducials
 from registration.mask import CSV_COLUMNS, fiducials_csv, mask_artwork
 
 from ..export import gridsag, heightmap, preview, sampling, spec_sheet
+from ..export.features import made_at
 from ..export.mask_template import DEFAULT_SAMPLES, FORMAT_VERSION, write_mask_template
 from ..export.profiles import (
     BUILD_LINES,
@@ -40,19 +41,31 @@ def stage_centers(ctx: BuildContext) -> None:
     ctx.add("dimple_centers_csv", p, f"{len(c)} dimple centres, part coordinates (mm)")
 
 
+def as_made(ctx: BuildContext, polarity: str):
+    """(design, features, facts) of a polarity's files: the master's are drawn at the order's
+    master scale (shrinkage compensation), the substrate's at the design (as used)."""
+    k = ctx.design.order.scale(0) if polarity == "master" else 1.0
+    d, feats = made_at(ctx.design, k)
+    return d, feats, ({"scale": k, "scaled_for": "shrinkage of the mouldings to come"}
+                      if k != 1.0 else {})
+
+
 def stage_cad(ctx: BuildContext) -> None:
     """STEP and STL of each polarity (roles ``<polarity>_step``, ``<polarity>_stl``)."""
     o = ctx.options
     for pol in o.polarities:
+        d, feats, facts = as_made(ctx, pol)
         if "step" in o.formats:
             ctx.progress(f"STEP {pol}: {ctx.design.dimple_count} caps")
-            p, _ = write_step(ctx.design, ctx.path(f"{ctx.stem}_{pol}.step"), polarity=pol)
-            ctx.add(f"{pol}_step", p, f"{pol}: one closed solid, exact spherical faces (AP214, mm)")
+            p, _ = write_step(d, ctx.path(f"{ctx.stem}_{pol}.step"), polarity=pol,
+                              features=feats)
+            ctx.add(f"{pol}_step", p, f"{pol}: one closed solid, exact spherical faces (AP214, mm)",
+                    **facts)
         if "stl" in o.formats:
             ctx.progress(f"STL {pol}: chordal tolerance {o.stl_tolerance_mm * 1e3:g} um")
-            p, info = write_stl(ctx.design, ctx.path(f"{ctx.stem}_{pol}.stl"), polarity=pol,
-                                tolerance_mm=o.stl_tolerance_mm)
-            ctx.add(f"{pol}_stl", p, f"{pol}: binary STL, watertight", **info)
+            p, info = write_stl(d, ctx.path(f"{ctx.stem}_{pol}.stl"), polarity=pol,
+                                tolerance_mm=o.stl_tolerance_mm, features=feats)
+            ctx.add(f"{pol}_stl", p, f"{pol}: binary STL, watertight", **info, **facts)
 
 
 def stage_mask_template(ctx: BuildContext) -> None:
@@ -157,10 +170,12 @@ def stage_heightmaps(ctx: BuildContext) -> None:
     um, note = heightmap.plate_pixel_um(d, requested)
     if note:
         ctx.progress(note)
-    grid = sampling.plate_grid(d, um * 1e-3)
+    made, feats, facts = as_made(ctx, pol)
+    grid = sampling.plate_grid(made, um * 1e-3)
     ctx.progress(f"height map {pol}: {grid.nx} x {grid.ny} px at {um:g} um, 16-bit PNG")
-    p, meta = heightmap.write_heightmap_png(d, ctx.path(f"{d.name}_heightmap.png"), pixel_um=um,
-                                            polarity=pol)
+    p, meta = heightmap.write_heightmap_png(made, ctx.path(f"{d.name}_heightmap.png"),
+                                            pixel_um=um, polarity=pol, features=feats)
+    meta.update(facts)
     if note:
         meta["note"] = note
     ctx.add("heightmap_png", p,

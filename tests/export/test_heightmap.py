@@ -9,6 +9,7 @@ import zlib
 import numpy as np
 import pytest
 
+from registration.fiducials import place_fiducials
 from substrate import OptionError
 from substrate.export.heightmap import (
     MAX_HEIGHTMAP_PIXELS,
@@ -104,3 +105,59 @@ def test_default_pitch_is_coarsened_for_a_large_plate(small_design):
     assert um > 10 and note and "coarsened" in note
     assert math.ceil(210 / (um * 1e-3)) * math.ceil(297 / (um * 1e-3)) <= MAX_HEIGHTMAP_PIXELS
     assert plate_pixel_um(small_design(), None) == (10.0, None)
+
+
+def _independent_marks(fids, x, y, w_mm, mirrored, eps=0.0):
+    """Pixels inside the crosses and vernier bars, from the fiducial table alone: a cross is
+    two bars (s by 0.2 s), a vernier 41 bars 0.1 mm wide at 0.2 mm, 0.6 mm long from the
+    interface line away from the mask side (the index bar 0.3 mm longer)."""
+    X, Y = np.meshgrid(x, y)
+    if mirrored:
+        X = w_mm - X
+    inside = np.zeros(X.shape, bool)
+    lt = (lambda a, b: a < b - 1e-9) if eps == 0 else (lambda a, b: a < b + eps)  # noqa: E731
+    for f in fids:
+        dx, dy = X - f["x_mm"], Y - f["y_mm"]
+        if f["kind"] == "cross":
+            h, t = f["size_mm"] / 2, 0.1 * f["size_mm"]
+            inside |= (lt(abs(dx), h) & lt(abs(dy), t)) | (lt(abs(dx), t) & lt(abs(dy), h))
+        elif f["kind"].startswith("vernier"):
+            a = math.radians(f["axis_deg"])
+            v = (round(math.cos(a)), round(math.sin(a)))  # towards the mask
+            along = dx if v[0] == 0 else dy
+            across = dx * v[0] + dy * v[1]
+            for k in range(-20, 21):
+                depth = 0.6 + (0.3 if k == 0 else 0.0)
+                inside |= lt(abs(along - 0.2 * k), 0.05) & lt(abs(across + depth / 2), depth / 2)
+    return inside
+
+
+@pytest.mark.parametrize("polarity", ["master", "substrate"])
+def test_heightmap_carries_the_fiducials_and_verniers(tmp_path, polarity, cap):
+    from PIL import Image
+
+    from substrate import preset
+
+    d = preset("1.0mm").replace(size_mm=(34.0, 32.0))
+    fids = [f.to_dict() for f in place_fiducials(d)]
+    p = 0.034  # no pixel centre on an outline's edge (they lie on a 50 um grid)
+    path, meta = write_heightmap_png(d, tmp_path / "h.png", pixel_um=34, polarity=polarity)
+    with Image.open(path) as im:
+        lev = np.asarray(im).astype(np.float64)
+        text = dict(im.text)
+    z = float(text["substrate:height_at_level_0_mm"]) + lev * float(
+        text["substrate:height_um_per_level"]) * 1e-3
+    x = (np.arange(lev.shape[1]) + 0.5) * p
+    y = 32.0 - (np.arange(lev.shape[0]) + 0.5) * p
+    strict = _independent_marks(fids, x, y, 34.0, polarity == "master")
+    closed = _independent_marks(fids, x, y, 34.0, polarity == "master", eps=1e-9)
+    top, h = 2.0, d.fiducial_height_mm
+    mark_z = top + h if polarity == "master" else top - h
+    got = np.abs(z - mark_z) < 2 * cap.h_mm / 65535
+    margin = np.ones(z.shape, bool)
+    margin[117:-117, 117:-117] = False  # the 4 mm margin holds every mark and no cap
+    # every pixel centre inside an outline is raised (recessed), none outside
+    assert strict.sum() > 2_000 and (closed & ~strict).sum() == 0
+    assert np.all(got[strict & margin]) and not np.any(got[margin & ~closed])
+    assert np.all(np.abs(z[margin & ~closed] - top) < 1e-9)  # the rest of the margin is flat
+    assert meta["fiducial_outlines"] == 4 + 6 * 41
