@@ -7,11 +7,14 @@ layers of dark (toner) regions. Every writer maps 1 mm of the drawing to 1 mm of
   and data limits ``[0, W] x [0, H]``; path simplification and snapping are off.
 * SVG: ``width="Wmm" height="Hmm" viewBox="0 0 W H"``, so one user unit is 1 mm (y down,
   flipped from the drawing's y up).
-* DXF (ezdxf): ``$INSUNITS = 4`` (mm), ``$MEASUREMENT = 1``; each region is a solid HATCH
-  plus its closed LWPOLYLINE outlines, one DXF layer per artwork layer; dots are CIRCLEs
-  (ELLIPSEs when x and y are scaled differently).
-* GDSII (gdstk, optional): user unit 1 mm (``unit=1e-3`` m), database unit 1 nm; holes are
-  resolved into hole-free polygons with a boolean difference.
+* DXF (ezdxf): ``$INSUNITS = 4`` (mm), ``$MEASUREMENT = 1``, ``$EXTMIN``/``$EXTMAX`` the
+  drawing's extents; each region is drawn once, as one solid HATCH whose boundary paths are
+  its outer loop and its holes (no separate outline polylines, which a converter that fills
+  closed polylines would fill, holes included), one DXF layer per artwork layer; dots are
+  CIRCLEs (ELLIPSEs when x and y are scaled differently).
+* GDSII (gdstk): user unit 1 um (``unit=1e-6`` m), database unit 1 nm, the layer numbers of
+  :data:`GDS_LAYERS` (datatype 0; :func:`gds_layer_map` writes the map and the tone); holes
+  are resolved into hole-free polygons with a boolean difference.
 
 Regions are :class:`Piece` s: one counter-clockwise outer loop and clockwise holes inside it;
 a layer is dark where any piece is dark (PDF and SVG fill all loops with the nonzero rule,
@@ -38,7 +41,7 @@ from .fiducials import circle_polygon
 
 __all__ = ["Piece", "Layer", "Artwork", "PageTransform", "text_pieces", "text_size",
            "rect_piece", "ring_piece", "write_pdf", "write_svg", "write_dxf", "write_gds",
-           "GDS_LAYERS"]
+           "GDS_LAYERS", "gds_layer_map", "GDS_UNIT_M", "GDS_TONE"]
 
 #: fixed layer numbers of the GDSII output (datatype 0)
 GDS_LAYERS = {"outline": 1, "marks": 2, "verniers": 3, "pins": 4, "scale": 5, "text": 6,
@@ -49,11 +52,16 @@ _CAP_HEIGHT_EM = 0.729
 _GLYPH_EM = 100.0
 #: SVG coordinates are written with this many decimals (mm): 10 nm
 _SVG_DECIMALS = 5
-#: GDSII database unit (m) and user unit (m): 1 nm grid, coordinates in mm
+#: GDSII database unit (m) and user unit (m): 1 nm grid, coordinates in um
 _GDS_PRECISION_M = 1e-9
-_GDS_UNIT_M = 1e-3
+GDS_UNIT_M = 1e-6
+#: drawing millimetres per GDSII user unit
+_GDS_PER_MM = 1e-3 / GDS_UNIT_M
 #: chordal tolerance (mm) for circles drawn as polygons in the GDSII writer
 _GDS_CIRCLE_TOL_MM = 2e-4
+#: what a GDSII polygon is on the mask
+GDS_TONE = ("polygons are dark: toner on film, chrome on a chrome-on-glass plate; everything "
+            "not drawn is clear")
 #: a fixed time stamp, so the same drawing gives the same bytes
 _FIXED_DATE = (2000, 1, 1)
 
@@ -384,11 +392,9 @@ def write_dxf(art: Artwork, path: str | Path) -> Path:
     doc.header["$MEASUREMENT"] = 1
     doc.header["$LUNITS"] = 2
     W, H = art.page_mm
-    doc.header["$EXTMIN"] = (0.0, 0.0, 0.0)
-    doc.header["$EXTMAX"] = (W, H, 0.0)
-    doc.header["$LIMMIN"] = (0.0, 0.0)
-    doc.header["$LIMMAX"] = (W, H)
     msp = doc.modelspace()
+    lo, hi = _extents(art)
+    msp.dxf.limmin, msp.dxf.limmax = (0.0, 0.0), (W, H)
     bulk: list[str] = []  # lattice circles, written as text (ezdxf objects: ~0.2 ms each)
     for lay in art.layers:
         if lay.name not in doc.layers:
@@ -397,10 +403,8 @@ def write_dxf(art: Artwork, path: str | Path) -> Path:
         for p in lay.pieces:
             hatch = msp.add_hatch(color=7, dxfattribs=attribs)
             hatch.paths.add_polyline_path(p.outer.tolist(), is_closed=True, flags=1)
-            msp.add_lwpolyline(p.outer.tolist(), close=True, dxfattribs=attribs)
             for h in p.holes:
                 hatch.paths.add_polyline_path(h.tolist(), is_closed=True, flags=0)
-                msp.add_lwpolyline(h.tolist(), close=True, dxfattribs=attribs)
         for centres, r in ((lay.dots, lay.dot_r), (lay.rings, lay.ring_r)):
             if centres is not None and len(centres):
                 handles = [doc.entitydb.handles.next() for _ in range(len(centres))]
@@ -412,12 +416,40 @@ def write_dxf(art: Artwork, path: str | Path) -> Path:
     buf = io.StringIO()
     with _ezdxf_fixed_meta():
         doc.write(buf)
-    text = buf.getvalue()
+    # ezdxf writes the modelspace's extents, but takes (0, 0, 0) for "unset": set them here
+    text = _dxf_header_point(buf.getvalue(), "$EXTMIN", (lo[0], lo[1], 0.0))
+    text = _dxf_header_point(text, "$EXTMAX", (hi[0], hi[1], 0.0))
     if bulk:
         start = text.index("\n  2\nENTITIES\n")
         end = text.index("\n  0\nENDSEC\n", start)
         text = text[:end + 1] + "".join(bulk) + text[end + 1:]
     return atomic_write_text(path, text)
+
+
+def _dxf_header_point(text: str, name: str, xyz: tuple[float, float, float]) -> str:
+    """``text`` with the HEADER variable ``name`` (a 3-D point) set to ``xyz``."""
+    head = f"\n  9\n{name}\n"
+    i = text.index(head) + len(head)
+    j = text.index("\n  9\n", i)
+    value = "".join(f" {c}\n{v!r}\n" for c, v in zip((10, 20, 30), xyz, strict=True))
+    return text[:i] + value.rstrip("\n") + text[j:]
+
+
+def _extents(art: Artwork) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Lower-left and upper-right corners of everything drawn (the page if nothing is)."""
+    boxes = []
+    for lay in art.layers:
+        boxes += [(p.outer.min(axis=0), p.outer.max(axis=0)) for p in lay.pieces]
+        for centres, (rx, ry), w in ((lay.dots, lay.dot_r, 0.0),
+                                     (lay.rings, lay.ring_r, lay.ring_w / 2)):
+            if centres is not None and len(centres):
+                r = np.array([rx + w, ry + w])
+                boxes.append((centres.min(axis=0) - r, centres.max(axis=0) + r))
+    if not boxes:
+        return (0.0, 0.0), art.page_mm
+    lo = np.min([b[0] for b in boxes], axis=0)
+    hi = np.max([b[1] for b in boxes], axis=0)
+    return (float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1]))
 
 
 def _dxf_circles(centres: np.ndarray, r: tuple[float, float], layer: str, handles: list[str],
@@ -438,22 +470,33 @@ def _dxf_circles(centres: np.ndarray, r: tuple[float, float], layer: str, handle
     return "".join(body.format(h=h, x=x, y=y) for h, (x, y) in rows)
 
 
+def gds_layer_map(art: Artwork, gds_name: str) -> str:
+    """The layer map of :func:`write_gds` (KLayout's ``layer/datatype : name`` lines) with
+    the units and the tone as comments."""
+    lines = [f"# layer map of {gds_name}: user unit 1 um, database unit 1 nm",
+             f"# tone: {GDS_TONE}"]
+    for lay in art.layers:
+        lines.append(f"{GDS_LAYERS.get(lay.name, 20)}/0 : {lay.name}")
+    return "\n".join(lines) + "\n"
+
+
 def write_gds(art: Artwork, path: str | Path, cell_name: str = "MASK") -> Path:
-    """GDSII (gdstk): user unit 1 mm, 1 nm grid; one layer number per artwork layer."""
+    """GDSII (gdstk): user unit 1 um, 1 nm grid; one layer number per artwork layer."""
 
     import gdstk
 
-    lib = gdstk.Library("SUBSTRATE", unit=_GDS_UNIT_M, precision=_GDS_PRECISION_M)
+    lib = gdstk.Library("SUBSTRATE", unit=GDS_UNIT_M, precision=_GDS_PRECISION_M)
     cell = lib.new_cell(cell_name[:32])
-    prec = _GDS_PRECISION_M / _GDS_UNIT_M
+    prec = _GDS_PRECISION_M / GDS_UNIT_M
+    k = _GDS_PER_MM
     for lay in art.layers:
         num = GDS_LAYERS.get(lay.name, 20)
         for p in lay.pieces:
             if p.holes:
-                cell.add(*gdstk.boolean([p.outer], list(p.holes), "not", precision=prec,
-                                        layer=num))
+                cell.add(*gdstk.boolean([p.outer * k], [h * k for h in p.holes], "not",
+                                        precision=prec, layer=num))
             else:
-                cell.add(gdstk.Polygon(p.outer, layer=num))
+                cell.add(gdstk.Polygon(p.outer * k, layer=num))
         # lattice: one template cell per layer, referenced at every centre (small files)
         w = lay.ring_w / 2
         for centres, r, inner, tag in ((lay.dots, lay.dot_r, None, "DOT"),
@@ -462,9 +505,11 @@ def write_gds(art: Artwork, path: str | Path, cell_name: str = "MASK") -> Path:
             if centres is None or not len(centres):
                 continue
             tpl = lib.new_cell(f"{lay.name.upper()}_{tag}"[:32])
-            tpl.add(gdstk.ellipse((0.0, 0.0), r, inner_radius=inner,
-                                  tolerance=_GDS_CIRCLE_TOL_MM, layer=num))
-            for c in centres.tolist():
+            tpl.add(gdstk.ellipse((0.0, 0.0), (r[0] * k, r[1] * k),
+                                  inner_radius=None if inner is None else
+                                  (inner[0] * k, inner[1] * k),
+                                  tolerance=_GDS_CIRCLE_TOL_MM * k, layer=num))
+            for c in (centres * k).tolist():
                 cell.add(gdstk.Reference(tpl, tuple(c)))
     with atomic_path(path) as tmp:
         lib.write_gds(str(tmp), timestamp=_fixed_datetime())

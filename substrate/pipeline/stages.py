@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from registration.artwork import write_dxf, write_gds, write_pdf, write_svg
+from registration.artwork import GDS_TONE, gds_layer_map, write_dxf, write_gds, write_pdf, write_svg
 from registration.fiducials import place_fiducials
 from registration.mask import CSV_COLUMNS, fiducials_csv, mask_artwork
 
@@ -143,10 +143,13 @@ def stage_mask(ctx: BuildContext) -> None:
     ctx.add("mask_svg", write_svg(art, ctx.path(f"{stem}.svg")),
             f"{what}; width/height in mm, 1 user unit = 1 mm", **meta)
     ctx.add("mask_dxf", write_dxf(art, ctx.path(f"{stem}.dxf")),
-            f"{what}; $INSUNITS = 4 (mm)", **meta)
-    if m.gds:
-        ctx.add("mask_gds", write_gds(art, ctx.path(f"{stem}.gds"), cell_name="MASK"),
-                f"{what}; GDSII, 1 user unit = 1 mm, 1 nm grid", **meta)
+            f"{what}; $INSUNITS = 4 (mm), each region one hatch", **meta)
+    if m.gds or design.order.mask == "chrome":
+        gds = write_gds(art, ctx.path(f"{stem}.gds"), cell_name="MASK")
+        ctx.add("mask_gds", gds, f"{what}; GDSII, 1 user unit = 1 um, 1 nm grid", **meta,
+                user_unit_um=1.0, database_unit_nm=1.0, tone=GDS_TONE)
+        lm = atomic_write_text(ctx.path(f"{stem}_layers.txt"), gds_layer_map(art, gds.name))
+        ctx.add("mask_gds_layers", lm, f"layer map and tone of {gds.name}")
     p = atomic_write_text(ctx.path(f"{ctx.stem}_fiducials.csv"),
                           fiducials_csv(design, fids, t, dimples=m.csv_dimples))
     ctx.add("fiducials_csv", p, "registration features (and dimple centres)" if m.csv_dimples
