@@ -29,6 +29,10 @@ def register(sub: Any) -> None:
                    help="STL chordal tolerance, a guarantee (default 1 um)")
     p.add_argument("--heightmap-pixel-um", type=float, default=None, metavar="UM",
                    help="pixel pitch of the height map and sag tables (default 10 um)")
+    p.add_argument("--gds-levels", type=int, default=64, metavar="N",
+                   help="height levels of the grayscale GDSII (default 64)")
+    p.add_argument("--gds-level-map", choices=("datatype", "layer"), default="datatype",
+                   help="a level per datatype of layer 100 (default) or per layer 100 + k")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty output folder")
     p.add_argument("--allow-large", action="store_true",
                    help="build past the size caps (1,000,000 dimples, 8 GB STL, 4 GB STEP)")
@@ -45,6 +49,8 @@ def options_from_args(args: argparse.Namespace) -> BuildOptions:
         heightmap_pixel_um=args.heightmap_pixel_um,
         mask=mask_options(args),
         allow_large=args.allow_large,
+        gds_levels=args.gds_levels,
+        gds_level_map=args.gds_level_map,
     )
 
 

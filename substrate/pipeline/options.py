@@ -8,6 +8,7 @@ from registration.fiducials import place_fiducials
 from registration.mask import MaskOptions, mask_artwork
 
 from ..errors import OptionError
+from ..export.gds_levels import DEFAULT_LEVELS, check_levels
 from ..export.heightmap import check_pixel_um
 from ..export.stl import cap_template, check_stl_tolerance
 from ..model.constants import TOL
@@ -40,6 +41,9 @@ class BuildOptions:
     mask: MaskOptions = field(default_factory=MaskOptions)
     #: lift the caps of :data:`LARGE` (dimples, STL and STEP bytes) for a machine that has room
     allow_large: bool = False
+    #: height levels of the grayscale GDSII, and whether a level is a datatype or a layer
+    gds_levels: int = DEFAULT_LEVELS
+    gds_level_map: str = "datatype"
 
     def __post_init__(self) -> None:
         pols = tuple(Polarity.parse(p).value for p in self.polarities)
@@ -56,6 +60,7 @@ class BuildOptions:
         object.__setattr__(self, "formats", formats)
         if not (self.stl_tolerance_mm > 0):
             raise OptionError(f"stl-tolerance-um={self.stl_tolerance_mm * 1e3:g} must be > 0")
+        check_levels(self.gds_levels, self.gds_level_map)
 
     def check(self, design: Design) -> None:
         """Refuse options the design cannot honour, and marks, text or meshes that do not fit:

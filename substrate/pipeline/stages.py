@@ -13,7 +13,7 @@ from registration.artwork import GDS_TONE, gds_layer_map, write_dxf, write_gds, 
 from registration.fiducials import place_fiducials
 from registration.mask import CSV_COLUMNS, fiducials_csv, mask_artwork
 
-from ..export import gridsag, heightmap, preview, sampling, spec_sheet
+from ..export import gds_levels, gridsag, heightmap, preview, sampling, spec_sheet
 from ..export.features import made_at
 from ..export.mask_template import DEFAULT_SAMPLES, FORMAT_VERSION, write_mask_template
 from ..export.profiles import (
@@ -30,7 +30,8 @@ from ..optics import Film
 from .context import BuildContext
 
 __all__ = ["STAGES", "stage_centers", "stage_cad", "stage_mask_template", "stage_profiles",
-           "stage_mask", "stage_heightmaps", "stage_previews", "stage_spec_sheet"]
+           "stage_mask", "stage_heightmaps", "stage_grayscale_gds", "stage_previews",
+           "stage_spec_sheet"]
 
 
 def stage_centers(ctx: BuildContext) -> None:
@@ -201,6 +202,26 @@ def stage_heightmaps(ctx: BuildContext) -> None:
             f"over a {meta['region_mm'][0]:.3g} mm region", **meta)
 
 
+def stage_grayscale_gds(ctx: BuildContext) -> None:
+    """Grayscale GDSII of each polarity (roles ``<polarity>_grayscale_gds`` and its layer map
+    ``<polarity>_grayscale_gds_layers``): one cap cell of N level contours on the lattice."""
+    o = ctx.options
+    for pol in o.polarities:
+        d, feats, facts = as_made(ctx, pol)
+        ctx.progress(f"grayscale GDS {pol}: {o.gds_levels} levels, one cap cell on the lattice")
+        p, meta = gds_levels.write_grayscale_gds(
+            d, ctx.path(f"{ctx.stem}_{pol}_grayscale.gds"), polarity=pol, levels=o.gds_levels,
+            level_map=o.gds_level_map, features=feats)
+        ctx.add(f"{pol}_grayscale_gds", p,
+                f"{pol} for grayscale lithography and laser writers: GDSII, {o.gds_levels} "
+                f"height levels of {meta['level_step_um']:.4g} um, 1 um user unit",
+                **meta, **facts)
+        lm = atomic_write_text(ctx.path(f"{ctx.stem}_{pol}_grayscale_layers.txt"),
+                               gds_levels.layer_map_text(d, o.gds_levels, o.gds_level_map, pol,
+                                                         p.name))
+        ctx.add(f"{pol}_grayscale_gds_layers", lm, f"layer map and tone of {p.name}")
+
+
 def stage_previews(ctx: BuildContext) -> None:
     """The whole-sheet and close-up previews of the master (or the first polarity)."""
     d = ctx.design
@@ -239,6 +260,7 @@ STAGES: tuple[tuple[str, Callable[[BuildContext], None]], ...] = (
     ("reference profiles", stage_profiles),
     ("mask artwork", stage_mask),
     ("height maps", stage_heightmaps),
+    ("grayscale GDS", stage_grayscale_gds),
     ("previews", stage_previews),
     ("spec sheet", stage_spec_sheet),
 )
