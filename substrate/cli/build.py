@@ -27,6 +27,9 @@ def register(sub: Any) -> None:
     p.add_argument("--formats", default="step,stl", help="comma list of step, stl")
     p.add_argument("--stl-tolerance-um", type=float, default=1.0, metavar="UM",
                    help="STL chordal tolerance, a guarantee (default 1 um)")
+    p.add_argument("--stl-vertices", choices=("inscribed", "centred"), default="inscribed",
+                   help="cap vertices on the sphere (default), or centring the chordal error on "
+                        "it: mean deviation 0, for an inspection reference")
     p.add_argument("--heightmap-pixel-um", type=float, default=None, metavar="UM",
                    help="pixel pitch of the height map and sag tables (default 10 um)")
     p.add_argument("--gds-levels", type=int, default=64, metavar="N",
@@ -46,6 +49,7 @@ def options_from_args(args: argparse.Namespace) -> BuildOptions:
         polarities=pols,
         formats=frozenset(f for f in args.formats.split(",") if f.strip()),
         stl_tolerance_mm=args.stl_tolerance_um * 1e-3,
+        stl_vertices=args.stl_vertices,
         heightmap_pixel_um=args.heightmap_pixel_um,
         mask=mask_options(args),
         allow_large=args.allow_large,

@@ -31,6 +31,7 @@ from ..io import atomic_open
 from ..model.design import Design
 from ..model.polarity import Polarity
 from .features import Feature, features_for, mirrored
+from .stl_vertices import PLACEMENTS, centre_vertices, deviation_stats
 from .topology import topology
 
 log = logging.getLogger(__name__)
@@ -49,6 +50,9 @@ class CapTemplate:
     faces: np.ndarray  # (F, 3) int, counter-clockwise seen from +z
     n_rim: int  # multiple of 6; rim vertex k * n_rim / 6 points to lattice neighbour k
     deviation_mm: float  # bound on the distance of the true cap from the mesh
+    placement: str = "inscribed"  # see substrate.export.stl_vertices
+    mean_deviation_mm: float = 0.0  # area-weighted signed deviation (+ outside the sphere)
+    rms_deviation_mm: float = 0.0
 
     @property
     def per_arc(self) -> int:
@@ -81,10 +85,31 @@ def _zip_rings(i0: int, n0: int, a0: float, i1: int, n1: int, a1: float
     return tris
 
 
+def _placed(verts: np.ndarray, faces: np.ndarray, nr: int, R: float, a: float,
+            dev_rim: float, tol_mm: float, placement: str) -> CapTemplate | None:
+    """The template with its vertices placed, or None when its bound exceeds ``tol_mm``."""
+    verts = verts.copy()
+    verts[:, 2] -= R * math.cos(a)  # rim plane at z = 0
+    verts[:nr, 2] = 0.0
+    centre = np.array([0.0, 0.0, -R * math.cos(a)])
+    if placement == "centred":
+        verts, _ = centre_vertices(verts, faces, nr, R, centre)
+    st = deviation_stats(verts, faces, R, centre)
+    dev = max(st["max_outward_mm"], st["max_inward_mm"], dev_rim)
+    if dev > tol_mm:
+        return None
+    return CapTemplate(vertices=verts, faces=faces, n_rim=nr, deviation_mm=dev,
+                       placement=placement, mean_deviation_mm=st["mean_mm"],
+                       rms_deviation_mm=st["rms_mm"])
+
+
 @lru_cache(maxsize=16)
 def cap_template(radius_mm: float, half_angle_rad: float, tol_mm: float,
-                 angle0_rad: float = 0.0) -> CapTemplate:
-    """The coarsest ring triangulation of the cap whose deviation bound is <= ``tol_mm``."""
+                 angle0_rad: float = 0.0, placement: str = "inscribed") -> CapTemplate:
+    """The coarsest ring triangulation of the cap whose deviation bound is <= ``tol_mm``,
+    its vertices on the sphere (``inscribed``) or centring the error on it (``centred``)."""
+    if placement not in PLACEMENTS:
+        raise OptionError(f"stl-vertices={placement!r} must be one of {', '.join(PLACEMENTS)}")
     R, a = radius_mm, half_angle_rad
     r = R * math.sin(a)
     if tol_mm <= 0:
@@ -122,12 +147,10 @@ def cap_template(radius_mm: float, half_angle_rad: float, tol_mm: float,
         rho = _circumradius(verts[faces]).max()
         dev_cap = R - math.sqrt(max(R * R - rho * rho, 0.0))
         dev_rim = r * (1 - math.cos(math.pi / nr))
-        dev = max(dev_cap, dev_rim)
-        if dev <= tol_mm:
-            verts = verts.copy()
-            verts[:, 2] -= R * math.cos(a)  # rim plane at z = 0
-            verts[:nr, 2] = 0.0
-            return CapTemplate(vertices=verts, faces=faces, n_rim=nr, deviation_mm=dev)
+        if max(dev_cap, dev_rim) <= tol_mm:
+            tpl = _placed(verts, faces, nr, R, a, dev_rim, tol_mm, placement)
+            if tpl is not None:
+                return tpl
         s *= 0.95
     raise DesignError(f"cannot mesh the cap within {tol_mm * 1e3:g} um")  # pragma: no cover
 
@@ -195,7 +218,7 @@ class _Mesh:
     """The mesh of one polarity, produced in chunks of triangles (float32 vertices)."""
 
     def __init__(self, design: Design, polarity: str, tol_mm: float,
-                 features: list[Feature] | None = None):
+                 features: list[Feature] | None = None, placement: str = "inscribed"):
         self.d = design
         self.polarity = polarity
         mirror = polarity == "master"  # a cast mirrors: see substrate.model.surface.to_part_frame
@@ -207,7 +230,7 @@ class _Mesh:
         slack = check_stl_tolerance(design, tol_mm)
         self.tol_eff = tol_mm - slack
         self.tpl = cap_template(cap.radius_mm, cap.half_angle_rad, self.tol_eff,
-                                math.radians(design.lattice_angle_deg))
+                                math.radians(design.lattice_angle_deg), placement)
         self.deviation_mm = self.tpl.deviation_mm + slack
         self.m = self.tpl.per_arc
         self.t = design.base_thickness_mm
@@ -479,19 +502,22 @@ class _Mesh:
 
 
 def write_stl(design: Design, path: str | Path, *, polarity: str | None = None,
-              tolerance_mm: float = 1e-3, features: list[Feature] | None = None
-              ) -> tuple[Path, dict]:
+              tolerance_mm: float = 1e-3, features: list[Feature] | None = None,
+              vertices: str = "inscribed") -> tuple[Path, dict]:
     """Write the binary STL atomically; returns the path and facts for the manifest.
 
     ``features`` (fiducial marks, pin holes, in part coordinates) default to the design's
-    own. The master is written mirrored (x -> W - x), like the STEP.
+    own. The master is written mirrored (x -> W - x), like the STEP. ``vertices``: cap
+    vertices on the sphere (``inscribed``) or centring the chordal error on it (``centred``,
+    for inspection; :mod:`substrate.export.stl_vertices`).
     """
     pol = Polarity.parse(polarity or design.polarity).value
-    mesh = _Mesh(design, pol, tolerance_mm, features=features)
+    mesh = _Mesh(design, pol, tolerance_mm, features=features, placement=vertices)
     total = mesh.count()
     path = Path(path)
     header = (f"substrate {design.name} {pol} binary STL, mm, chordal tolerance "
-              f"{tolerance_mm * 1e3:g} um").encode("ascii")[:80].ljust(80, b" ")
+              f"{tolerance_mm * 1e3:g} um" + (", centred" if vertices == "centred" else "")
+              ).encode("ascii")[:80].ljust(80, b" ")
     written = 0
     with atomic_open(path) as fh, ThreadPoolExecutor(max_workers=1) as pool:
         fh.write(header)
@@ -515,6 +541,9 @@ def write_stl(design: Design, path: str | Path, *, polarity: str | None = None,
         "deviation_bound_um": mesh.deviation_mm * 1e3,
         "cap_triangles": int(len(mesh.tpl.faces)),
         "rim_segments": int(mesh.tpl.n_rim),
+        "vertex_placement": mesh.tpl.placement,
+        "mean_deviation_um": mesh.tpl.mean_deviation_mm * 1e3,
+        "rms_deviation_um": mesh.tpl.rms_deviation_mm * 1e3,
     }
     log.info("wrote %s: %d triangles", path, total)
     return path, info

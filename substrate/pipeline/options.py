@@ -11,6 +11,7 @@ from ..errors import OptionError
 from ..export.gds_levels import DEFAULT_LEVELS, check_levels
 from ..export.heightmap import check_pixel_um
 from ..export.stl import cap_template, check_stl_tolerance
+from ..export.stl_vertices import PLACEMENTS
 from ..model.constants import TOL
 from ..model.design import Design
 from ..model.polarity import POLARITIES, Polarity
@@ -36,6 +37,8 @@ class BuildOptions:
     formats: frozenset[str] = frozenset(FORMATS)
     #: STL chordal tolerance (mm), a guarantee
     stl_tolerance_mm: float = TOL.stl_chord_mm
+    #: cap vertices on the sphere ("inscribed") or centring the chordal error ("centred")
+    stl_vertices: str = "inscribed"
     #: pixel pitch of the height map and sag tables; None: the default, coarsened to fit
     heightmap_pixel_um: float | None = None
     mask: MaskOptions = field(default_factory=MaskOptions)
@@ -61,6 +64,9 @@ class BuildOptions:
         if not (self.stl_tolerance_mm > 0):
             raise OptionError(f"stl-tolerance-um={self.stl_tolerance_mm * 1e3:g} must be > 0")
         check_levels(self.gds_levels, self.gds_level_map)
+        if self.stl_vertices not in PLACEMENTS:
+            raise OptionError(f"stl-vertices={self.stl_vertices!r} must be one of "
+                              f"{', '.join(PLACEMENTS)}")
 
     def check(self, design: Design) -> None:
         """Refuse options the design cannot honour, and marks, text or meshes that do not fit:

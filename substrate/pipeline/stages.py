@@ -65,8 +65,11 @@ def stage_cad(ctx: BuildContext) -> None:
         if "stl" in o.formats:
             ctx.progress(f"STL {pol}: chordal tolerance {o.stl_tolerance_mm * 1e3:g} um")
             p, info = write_stl(d, ctx.path(f"{ctx.stem}_{pol}.stl"), polarity=pol,
-                                tolerance_mm=o.stl_tolerance_mm, features=feats)
-            ctx.add(f"{pol}_stl", p, f"{pol}: binary STL, watertight", **info, **facts)
+                                tolerance_mm=o.stl_tolerance_mm, features=feats,
+                                vertices=o.stl_vertices)
+            what = ("chordal error centred on the sphere (inspection reference)"
+                    if o.stl_vertices == "centred" else "vertices on the sphere")
+            ctx.add(f"{pol}_stl", p, f"{pol}: binary STL, watertight, {what}", **info, **facts)
 
 
 def stage_mask_template(ctx: BuildContext) -> None:

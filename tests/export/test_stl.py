@@ -107,3 +107,54 @@ def test_touching_rims_are_not_non_manifold(tmp_path, cad_design, load_stl):
 
     edges = trimesh.grouping.group_rows(m.edges_sorted, require_count=None)
     assert {len(e) for e in edges} == {2}
+
+
+def _cap_facet_deviation(path, d, centres, R, h, polarity):
+    """Area-weighted mean and largest radial deviation (mm, + outside the sphere) of the facets
+    lying on the caps, from the raw binary records (numpy) and the sphere formula."""
+    rec = np.dtype([("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    raw = path.read_bytes()
+    (n,) = np.frombuffer(raw[80:84], "<u4")
+    v = np.frombuffer(raw[84:], rec, count=n)["v"].astype(float)
+    t, s = d.base_thickness_mm, 1 if polarity == "master" else -1
+    sphere_z = t + s * (h - R)
+    # the centroids of the n^2 sub-triangles of each facet (midpoint rule)
+    m = 8
+    w = np.array([((i + 1 / 3) / m, (j + 1 / 3) / m, 1 - (i + j + 2 / 3) / m)
+                  for i in range(m) for j in range(m - i)]
+                 + [((i + 2 / 3) / m, (j + 2 / 3) / m, 1 - (i + j + 4 / 3) / m)
+                    for i in range(m - 1) for j in range(m - 1 - i)])
+    means, areas, extreme = [], [], 0.0
+    for cx, cy in centres:
+        c = np.array([cx, cy, sphere_z])
+        on = (np.linalg.norm(v[:, :, :2] - c[:2], axis=2).max(axis=1) < d.dimple_diameter_mm / 2
+              + 1e-6) & (np.abs(v[:, :, 2] - t).max(axis=1) > 1e-6)
+        tri = v[on]
+        pts = np.einsum("kj,fjx->fkx", w, tri)
+        dev = np.linalg.norm(pts - c, axis=2) - R
+        a = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+        means.append((dev.mean(axis=1) * a).sum())
+        areas.append(a.sum())
+        extreme = max(extreme, np.abs(dev).max())
+    return sum(means) / sum(areas), extreme
+
+
+@pytest.mark.parametrize("polarity", ["master", "substrate"])
+def test_centred_vertices_centre_the_chordal_error_on_the_sphere(tmp_path, polarity, cad_design,
+                                                                 analytic_cap, file_centers):
+    d = cad_design("land")
+    R, h, _ = analytic_cap(d.dimple_diameter_mm, d.subtended_angle_deg)
+    centres = file_centers(d, polarity)[:5]
+    tol = 1e-3
+    p_in, info_in = write_stl(d, tmp_path / "i.stl", polarity=polarity, tolerance_mm=tol)
+    p_c, info_c = write_stl(d, tmp_path / "c.stl", polarity=polarity, tolerance_mm=tol,
+                            vertices="centred")
+    mean_in, max_in = _cap_facet_deviation(p_in, d, centres, R, h, polarity)
+    mean_c, max_c = _cap_facet_deviation(p_c, d, centres, R, h, polarity)
+    # inscribed: every facet inside the sphere, on average about half the tolerance
+    assert -0.6 * tol < mean_in < -0.35 * tol and max_in <= tol
+    # centred: the mean about zero, the largest deviation still within the tolerance
+    assert abs(mean_c) < 0.03 * tol and max_c <= tol
+    assert info_c["vertex_placement"] == "centred" and info_in["vertex_placement"] == "inscribed"
+    assert abs(info_c["mean_deviation_um"]) < 0.03 and info_c["deviation_bound_um"] <= 1.0
+    assert info_in["mean_deviation_um"] == pytest.approx(mean_in * 1e3, abs=0.02)
