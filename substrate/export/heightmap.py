@@ -57,7 +57,7 @@ log = logging.getLogger(__name__)
 
 __all__ = [
     "LEVELS", "MAX_HEIGHTMAP_PIXELS", "height_scale", "write_heightmap_png",
-    "read_heightmap_png", "plate_pixel_um", "check_pixel_um",
+    "read_heightmap_png", "plate_pixel_um", "check_pixel_um", "relief_features", "paint_relief",
 ]
 
 #: highest 16-bit grey level
@@ -95,7 +95,7 @@ def relief_features(design: Design, polarity: str,
     return [(f.polyline(1e-4), f.z1(t, polarity)) for f in feats if f.kind == "mark"]
 
 
-def _paint(z: np.ndarray, xs: np.ndarray, ys: np.ndarray,
+def paint_relief(z: np.ndarray, xs: np.ndarray, ys: np.ndarray,
            relief: list[tuple[np.ndarray, float]]) -> np.ndarray:
     """``z`` with every feature's height where a pixel centre lies inside its outline."""
     for poly, ztop in relief:
@@ -117,7 +117,7 @@ def _height_rows(design: Design, grid: PixelGrid, polarity: str,
     for i0 in range(0, grid.ny, step):
         y = grid.y_rows_mm(i0, min(grid.ny, i0 + step))
         z = file_height(design, x[None, :], y[:, None], polarity)
-        yield _paint(z, x, y, relief) if relief else z
+        yield paint_relief(z, x, y, relief) if relief else z
 
 
 def height_scale(design: Design, polarity: str) -> tuple[float, float]:

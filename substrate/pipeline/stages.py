@@ -231,14 +231,19 @@ def stage_previews(ctx: BuildContext) -> None:
     pol = ctx.options.shown_polarity
     w, h = preview.WINDOW_PX
     ctx.progress(f"preview {pol}: whole sheet, {w} x {h} px (pyvista off screen)")
-    p = preview.render_sheet(d, ctx.path(f"{d.name}_preview_sheet.png"), polarity=pol)
-    ctx.add("preview_sheet_png", p, f"{pol} rendered, whole sheet (picture, not for manufacture)",
-            polarity=pol, samples_long_side=preview.sheet_samples(d), vertical_exaggeration=1)
-    ctx.progress(f"preview {pol}: close-up of {preview.CLOSEUP_PITCHES:g} pitches")
-    p = preview.render_closeup(d, ctx.path(f"{d.name}_preview_closeup.png"), polarity=pol)
+    look = {"vertical_exaggeration": 1, "projection": "parallel, from the front (-y)",
+            "lighting": "key light from the picture's upper left"}
+    p, meta = preview.render_sheet_meta(d, ctx.path(f"{d.name}_preview_sheet.png"), polarity=pol)
+    ctx.add("preview_sheet_png", p, f"{pol} rendered, whole sheet, titled, scale bar, fiducials "
+            "marked (picture, not for manufacture)", polarity=pol,
+            samples_long_side=preview.sheet_samples(d), **look, **meta)
+    side = preview.closeup_side_mm(d)
+    ctx.progress(f"preview {pol}: close-up, {side:g} mm square")
+    p, meta = preview.render_closeup_meta(d, ctx.path(f"{d.name}_preview_closeup.png"),
+                                          polarity=pol)
     ctx.add("preview_closeup_png", p,
-            f"{pol} rendered, close-up of a few cells (picture, not for manufacture)",
-            polarity=pol, region_pitches=preview.CLOSEUP_PITCHES, vertical_exaggeration=1)
+            f"{pol} rendered, close-up {side:g} mm square with its scale bar (picture, not for "
+            "manufacture)", polarity=pol, **look, **meta)
 
 
 def stage_spec_sheet(ctx: BuildContext) -> None:
