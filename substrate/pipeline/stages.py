@@ -24,14 +24,15 @@ from ..export.profiles import (
     write_reference_csv,
 )
 from ..export.step import write_step
+from ..export.step_cell import write_assembly_step, write_cell_step, write_lattice_table
 from ..export.stl import write_stl
 from ..io import atomic_write_text
 from ..optics import Film
 from .context import BuildContext
 
-__all__ = ["STAGES", "stage_centers", "stage_cad", "stage_mask_template", "stage_profiles",
-           "stage_mask", "stage_heightmaps", "stage_grayscale_gds", "stage_previews",
-           "stage_spec_sheet"]
+__all__ = ["STAGES", "stage_centers", "stage_cad", "stage_cad_forms", "stage_mask_template",
+           "stage_profiles", "stage_mask", "stage_heightmaps", "stage_grayscale_gds",
+           "stage_previews", "stage_spec_sheet"]
 
 
 def stage_centers(ctx: BuildContext) -> None:
@@ -70,6 +71,27 @@ def stage_cad(ctx: BuildContext) -> None:
             what = ("chordal error centred on the sphere (inspection reference)"
                     if o.stl_vertices == "centred" else "vertices on the sphere")
             ctx.add(f"{pol}_stl", p, f"{pol}: binary STL, watertight, {what}", **info, **facts)
+
+
+def stage_cad_forms(ctx: BuildContext) -> None:
+    """Forms of the master that open fast in CAD (roles ``master_cell_step``,
+    ``master_lattice_csv``, ``master_assembly_step``): the unit cell, where its copies go,
+    and the plate with the cell instanced on the lattice."""
+    o = ctx.options
+    if "master" not in o.polarities or "step" not in o.formats:
+        return
+    d, feats, facts = as_made(ctx, "master")
+    ctx.progress(f"CAD forms: unit cell, lattice table, assembly of {d.dimple_count} instances")
+    p, meta = write_cell_step(d, ctx.path(f"{ctx.stem}_master_cell.step"))
+    ctx.add("master_cell_step", p, "master unit cell: one cap as a closed solid, rim centre at "
+            "the origin (AP214, mm)", **meta, **facts)
+    t = write_lattice_table(d, ctx.path(f"{ctx.stem}_master_lattice.csv"), p.name)
+    ctx.add("master_lattice_csv", t, f"where each copy of {p.name} goes: the lattice sites in "
+            "the master's file frame (mm)", rows=d.dimple_count, **facts)
+    p, meta = write_assembly_step(d, ctx.path(f"{ctx.stem}_master_assembly.step"),
+                                  features=feats)
+    ctx.add("master_assembly_step", p, "master as an assembly: the plate with its marks and one "
+            "cap instanced on every lattice site (AP214, mm)", **meta, **facts)
 
 
 def stage_mask_template(ctx: BuildContext) -> None:
@@ -264,6 +286,7 @@ def stage_spec_sheet(ctx: BuildContext) -> None:
 STAGES: tuple[tuple[str, Callable[[BuildContext], None]], ...] = (
     ("dimple centres", stage_centers),
     ("CAD", stage_cad),
+    ("CAD forms", stage_cad_forms),
     ("mask sampling template", stage_mask_template),
     ("reference profiles", stage_profiles),
     ("mask artwork", stage_mask),
