@@ -141,9 +141,10 @@ _CAD_FORMS = (
      "array references, fiducials): kilobytes where a flat raster is gigabytes; the 16-bit "
      "height map for raster writers"),
     ("Opening or quoting in free CAD (FreeCAD)",
-     ("master_assembly_step", "master_cell_step", "master_step"),
-     "the unit cell or the STEP assembly (one cap instanced on the lattice) open in seconds; "
-     "the single solid of a large sheet takes minutes (bench/README.md)"),
+     ("master_instanced_step", "master_cell_step", "master_step"),
+     "the instanced STEP (the plate and one cap mapped onto every site: an A4 sheet opens in "
+     "about a second in OpenCASCADE) or the unit cell; the single solid of a large sheet takes "
+     "minutes (bench/README.md)"),
     ("Optical design", ("zemax_grid_sag", "sag_xyz"),
      "the Zemax grid sag or the x-y-z sag table of one cell"),
     ("Inspection", ("profile_reference_row_x", "profile_reference_row_60", "substrate_stl"),

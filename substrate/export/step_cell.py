@@ -3,11 +3,16 @@
 * the unit cell (:func:`write_cell_step`): one cap as a closed solid, its spherical face on
   its rim disc, in the cell's own frame (rim centre at the origin, apex on +z), and
   :func:`write_lattice_table`, where each copy of it goes (the master's file frame);
-* an assembly (:func:`write_assembly_step`): the plate with its fiducials as one solid and
-  the cell instanced on every lattice site (AP214 NEXT_ASSEMBLY_USAGE_OCCURRENCE with a
-  placement each), so a reader transfers one cap, not one per dimple.
+* the instanced master (:func:`write_instanced_step`): the plate with its fiducials as one
+  solid, and the cap instanced on every lattice site in two levels, like the GDSII's arrays:
+  the cap is mapped along a row (one representation per row length), and each row is
+  mapped onto its place (STEP ``REPRESENTATION_MAP`` and ``MAPPED_ITEM``). A reader builds
+  one cap and one row of each length and places copies, so an A4 sheet opens in about a
+  second where its single solid takes minutes (``bench/bench_cad_forms.py``; an AP214
+  assembly of one NEXT_ASSEMBLY_USAGE_OCCURRENCE per dimple was measured too and transfers
+  superlinearly, 8 s for 6,400 caps, so it is not offered).
 
-The union of the assembly's solids is the master of :mod:`substrate.export.step` (the caps
+The union of the instanced solids is the master of :mod:`substrate.export.step` (the caps
 stand on the plate top; the solids touch, they are not fused). Written directly like that
 module: deterministic, no OCC.
 """
@@ -26,7 +31,8 @@ from ..version import __version__ as _version
 from .features import Feature, features_for, mirrored
 from .step import _STAMP, _axes_and_top_plane, _f, _plate_faces, _pt, _refs, _Writer
 
-__all__ = ["write_cell_step", "write_assembly_step", "write_lattice_table", "master_sites"]
+__all__ = ["write_cell_step", "write_instanced_step", "write_lattice_table", "master_sites",
+           "rows_of"]
 
 
 def master_sites(design: Design) -> np.ndarray:
@@ -143,10 +149,26 @@ def write_lattice_table(design: Design, path: str | Path, cell_name: str) -> Pat
     return atomic_write_text(path, "\n".join(head + rows) + "\n")
 
 
-def write_assembly_step(design: Design, path: str | Path,
-                        features: list[Feature] | None = None) -> tuple[Path, dict[str, Any]]:
-    """The master as an assembly: the plate (with its marks) and one cap instanced on every
-    lattice site."""
+def rows_of(sites: np.ndarray, pitch_mm: float, angle_deg: float
+            ) -> dict[int, list[tuple[float, float]]]:
+    """Runs of sites one pitch apart along the rows: run length -> the first site of each."""
+    along, across = (0, 1) if angle_deg == 0 else (1, 0)
+    tol = 1e-6 * pitch_mm
+    out: dict[int, list[tuple[float, float]]] = {}
+    keys = np.round(sites[:, across] / tol)
+    for k in np.unique(keys):
+        row = sites[keys == k]
+        row = row[np.argsort(row[:, along])]
+        breaks = np.nonzero(np.abs(np.diff(row[:, along]) - pitch_mm) > tol)[0] + 1
+        for run in np.split(row, breaks):
+            out.setdefault(len(run), []).append((float(run[0, 0]), float(run[0, 1])))
+    return out
+
+
+def write_instanced_step(design: Design, path: str | Path,
+                         features: list[Feature] | None = None) -> tuple[Path, dict[str, Any]]:
+    """The master as the plate (with its marks) and one cap instanced on every lattice
+    site, through rows (see the module doc)."""
     path = Path(path)
     W = _Writer()
     t = design.base_thickness_mm
@@ -158,31 +180,30 @@ def write_assembly_step(design: Design, path: str | Path,
     ctx = _Context(W)
     o = W.add("CARTESIAN_POINT('',(0.,0.,0.))")
     origin = W.add(f"AXIS2_PLACEMENT_3D('',#{o},#{ax.z},#{ax.x})")
-    pd_plate, rep_plate = ctx.product(W, "plate", [origin, plate],
-                                      "ADVANCED_BREP_SHAPE_REPRESENTATION")
-    pd_cap, rep_cap = ctx.product(W, "cap", [origin, cap], "ADVANCED_BREP_SHAPE_REPRESENTATION")
-    sites = master_sites(design)
-    pts = W.block([f"CARTESIAN_POINT('',{_pt(x, y, t)})" for x, y in sites])
-    places = W.block([f"AXIS2_PLACEMENT_3D('',#{p},#{ax.z},#{ax.x})" for p in pts])
-    pd_asm, rep_asm = ctx.product(W, f"{design.name}_master_assembly",
-                                  [origin, *places.tolist()], "SHAPE_REPRESENTATION")
-    _instance(W, "plate", pd_asm, pd_plate, rep_plate, rep_asm, origin, origin)
-    for i, pl in enumerate(places):
-        _instance(W, f"cap {i}", pd_asm, pd_cap, rep_cap, rep_asm, origin, int(pl))
-    text = _file(W, design, f"master assembly: plate and {len(sites)} instances of one cap",
-                 path.name)
+    cap_rep = W.add(f"ADVANCED_BREP_SHAPE_REPRESENTATION('cap',(#{origin},#{cap}),#{ctx.ctx})")
+    cap_map = W.add(f"REPRESENTATION_MAP(#{origin},#{cap_rep})")
+    step = np.array([1.0, 0.0]) if design.lattice_angle_deg == 0 else np.array([0.0, 1.0])
+    rows = rows_of(master_sites(design), design.pitch_mm, design.lattice_angle_deg)
+    items: list[int] = []
+    for n, starts in sorted(rows.items()):
+        offs = np.arange(n)[:, None] * step * design.pitch_mm
+        row_rep = W.add(f"SHAPE_REPRESENTATION('row of {n}',"
+                        f"{_refs([origin, *_mapped(W, cap_map, offs, 0.0, ax)])},#{ctx.ctx})")
+        row_map = W.add(f"REPRESENTATION_MAP(#{origin},#{row_rep})")
+        items += _mapped(W, row_map, np.array(starts), t, ax)
+    ctx.product(W, f"{design.name}_master_instanced", [origin, plate, *items],
+                "SHAPE_REPRESENTATION")
+    n_sites = sum(n * len(v) for n, v in rows.items())
+    text = _file(W, design, f"master: plate and {n_sites} instances of one cap", path.name)
     with atomic_open(path) as fh:
         fh.write(text.encode("ascii"))
-    return path, {"instances": len(sites), "components": ["plate", "cap"],
+    return path, {"instances": n_sites, "row_kinds": len(rows),
+                  "rows": sum(len(v) for v in rows.values()),
                   "frame": "master file frame: mirrored, x = plate width - x_part"}
 
 
-def _instance(W: _Writer, name: str, pd_asm: int, pd_part: int, rep_part: int, rep_asm: int,
-              frm: int, to: int) -> None:
-    nauo = W.add(f"NEXT_ASSEMBLY_USAGE_OCCURRENCE('{name}','{name}','',#{pd_asm},#{pd_part},$)")
-    pds = W.add(f"PRODUCT_DEFINITION_SHAPE('','',#{nauo})")
-    idt = W.add(f"ITEM_DEFINED_TRANSFORMATION('','',#{frm},#{to})")
-    rr = W.add(f"( REPRESENTATION_RELATIONSHIP('','',#{rep_part},#{rep_asm}) "
-               f"REPRESENTATION_RELATIONSHIP_WITH_TRANSFORMATION(#{idt}) "
-               "SHAPE_REPRESENTATION_RELATIONSHIP() )")
-    W.add(f"CONTEXT_DEPENDENT_SHAPE_REPRESENTATION(#{rr},#{pds})")
+def _mapped(W: _Writer, rep_map: int, xy: np.ndarray, z: float, ax) -> list[int]:
+    """MAPPED_ITEMs of ``rep_map`` placed (unrotated) at the points ``xy`` at height ``z``."""
+    pts = W.block([f"CARTESIAN_POINT('',{_pt(x, y, z)})" for x, y in xy])
+    places = W.block([f"AXIS2_PLACEMENT_3D('',#{p},#{ax.z},#{ax.x})" for p in pts])
+    return W.block([f"MAPPED_ITEM('',#{rep_map},#{p})" for p in places]).tolist()

@@ -24,7 +24,7 @@ from ..export.profiles import (
     write_reference_csv,
 )
 from ..export.step import write_step
-from ..export.step_cell import write_assembly_step, write_cell_step, write_lattice_table
+from ..export.step_cell import write_cell_step, write_instanced_step, write_lattice_table
 from ..export.stl import write_stl
 from ..io import atomic_write_text
 from ..optics import Film
@@ -75,23 +75,24 @@ def stage_cad(ctx: BuildContext) -> None:
 
 def stage_cad_forms(ctx: BuildContext) -> None:
     """Forms of the master that open fast in CAD (roles ``master_cell_step``,
-    ``master_lattice_csv``, ``master_assembly_step``): the unit cell, where its copies go,
+    ``master_lattice_csv``, ``master_instanced_step``): the unit cell, where its copies go,
     and the plate with the cell instanced on the lattice."""
     o = ctx.options
     if "master" not in o.polarities or "step" not in o.formats:
         return
     d, feats, facts = as_made(ctx, "master")
-    ctx.progress(f"CAD forms: unit cell, lattice table, assembly of {d.dimple_count} instances")
+    ctx.progress(f"CAD forms: unit cell, lattice table, {d.dimple_count} instances of the cell")
     p, meta = write_cell_step(d, ctx.path(f"{ctx.stem}_master_cell.step"))
     ctx.add("master_cell_step", p, "master unit cell: one cap as a closed solid, rim centre at "
             "the origin (AP214, mm)", **meta, **facts)
     t = write_lattice_table(d, ctx.path(f"{ctx.stem}_master_lattice.csv"), p.name)
     ctx.add("master_lattice_csv", t, f"where each copy of {p.name} goes: the lattice sites in "
             "the master's file frame (mm)", rows=d.dimple_count, **facts)
-    p, meta = write_assembly_step(d, ctx.path(f"{ctx.stem}_master_assembly.step"),
-                                  features=feats)
-    ctx.add("master_assembly_step", p, "master as an assembly: the plate with its marks and one "
-            "cap instanced on every lattice site (AP214, mm)", **meta, **facts)
+    p, meta = write_instanced_step(d, ctx.path(f"{ctx.stem}_master_instanced.step"),
+                                   features=feats)
+    ctx.add("master_instanced_step", p, "master, instanced: the plate with its marks and one "
+            "cap mapped onto every lattice site through rows; opens in seconds (AP214, mm)",
+            **meta, **facts)
 
 
 def stage_mask_template(ctx: BuildContext) -> None:

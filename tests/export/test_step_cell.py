@@ -1,7 +1,7 @@
 """The fast-opening CAD forms of the master, read back with OCC: the unit cell is one valid
-solid of the cap volume (formula), the assembly holds the plate and one instance per lattice
-site (independent hex block) and has the single solid's volume; the lattice table lists the
-same sites."""
+solid of the cap volume (formula), the instanced master holds the plate and one cap per
+lattice site (independent hex block) and the volume of plate, caps and marks (formulas);
+the lattice table lists the same sites."""
 
 import math
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from substrate import preset
-from substrate.export.step_cell import write_assembly_step, write_cell_step, write_lattice_table
+from substrate.export.step_cell import write_cell_step, write_instanced_step, write_lattice_table
 
 
 def test_unit_cell_is_one_cap(tmp_path, read_step, cap):
@@ -42,11 +42,11 @@ def _instance_origins(path):
 
 
 @pytest.mark.parametrize("kind", ["none", "cross"])
-def test_assembly_is_the_plate_and_one_cap_per_site(tmp_path, read_step, hex_centres,
+def test_instanced_master_is_the_plate_and_one_cap_per_site(tmp_path, read_step, hex_centres,
                                                      small_design, kind, cap):
     d = small_design(fiducial_kind=kind, **({} if kind == "none" else
                                             {"size_mm": (34.0, 32.0), "margin_mm": 12.0}))
-    asm, meta = write_assembly_step(d, tmp_path / "a.step")
+    asm, meta = write_instanced_step(d, tmp_path / "a.step")
     ra = read_step(asm)
     n = len(hex_centres(d))
     assert meta["instances"] == n and ra["solids"] == n + 1 and ra["valid"]
