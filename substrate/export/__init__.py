@@ -7,6 +7,7 @@ other artefacts (reference profiles, the mask template, previews, the spec sheet
 them; the build stages in :mod:`substrate.pipeline.stages` call them all.
 """
 
+from .gds_levels import write_grayscale_gds
 from .gridsag import write_sag_xyz, write_zemax_grid_sag
 from .heightmap import write_heightmap_png
 from .step import write_step
@@ -19,7 +20,8 @@ WRITERS = {
     "heightmap_png": write_heightmap_png,
     "zemax_grid_sag": write_zemax_grid_sag,
     "sag_xyz": write_sag_xyz,
+    "grayscale_gds": write_grayscale_gds,
 }
 
-__all__ = ["WRITERS", "write_heightmap_png", "write_sag_xyz", "write_step", "write_stl",
-           "write_zemax_grid_sag"]
+__all__ = ["WRITERS", "write_grayscale_gds", "write_heightmap_png", "write_sag_xyz",
+           "write_step", "write_stl", "write_zemax_grid_sag"]

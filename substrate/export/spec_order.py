@@ -198,17 +198,20 @@ def _governing(design: Design, artifacts: dict[str, dict[str, Any]]) -> str:
 def _acceptance(design: Design, artifacts: dict[str, dict[str, Any]],
                 der: dict[str, Any]) -> dict[str, Any]:
     o = design.order
-    refs = _files(artifacts, *[f"profile_reference_{ln}" for ln in o.inspect_lines])
+    pol = "master" if o.deliverable == "master" else "substrate"
+    refs = [a["path"] for ln in o.inspect_lines for r, a in sorted(artifacts.items())
+            if r.startswith(f"profile_reference_{ln}") and a.get("polarity") == pol]
     return {
         "instrument": o.inspect_instrument,
         "parts": der["inspect_parts"],
-        "lines": list(o.inspect_lines), "reference_files": refs,
+        "lines": list(o.inspect_lines), "polarity": pol,
+        "reference_files": ", ".join(refs) if refs else "not in this build",
         "dimples_per_line": o.inspect_dimples,
-        "rule": ("a part is accepted when `substrate check SCAN --design manifest.json` "
-                 "exits 0 for every line (every dimple crossed within radius, sag, pitch, "
-                 "form RMS and lighting tolerances); exit 1 rejects the part; exit 2 or 3 "
-                 "(unreadable or inconclusive scan) means re-measure. Simple acceptance: no "
-                 "guard band for measurement uncertainty."),
+        "rule": (f"a part is accepted when `substrate check SCAN --design manifest.json "
+                 f"--polarity {pol}` exits 0 for every line (every dimple crossed within "
+                 "radius, sag, pitch, form RMS and lighting tolerances); exit 1 rejects the "
+                 "part; exit 2 or 3 (unreadable or inconclusive scan) means re-measure. Simple "
+                 "acceptance: no guard band for measurement uncertainty."),
         "other": ("roughness, cosmetic, coating, rim, plate, position and fiducials by the "
                   "vendor's measurement record delivered with the parts (position: optical "
                   "CMM over at least 9 dimples, field centre, corners and edge middles)"),

@@ -97,7 +97,8 @@ def _tolerance_rows(data: dict[str, Any]) -> list[tuple[str, str]]:
         ("Lighting direction", f"+/- {tol['lighting_deg']:g} deg"),
         ("Plate", f"size +/- {val['outline_tol_mm']:g} mm, thickness "
                   f"+/- {val['thickness_tol_mm']:g} mm, flatness {val['flatness_um']:g} um"),
-        ("", "after coating, on the deliverable; page 2 has the rest"),
+        ("", "after coating; substrate check judges radius, sag, pitch, form RMS and lighting "
+             "direction; page 2 has the rest"),
     ]
 
 
@@ -173,7 +174,7 @@ def _page1(fig, ax, design: Design, data: dict[str, Any], pages: int, new_page) 
     flow.add(heading("Lighting (derived)"))
     flow.extend(rows(_lighting_rows(data["lighting"]), _HALF, size=6.6))
     flow.next_frame()
-    flow.add(heading("Tolerances (the scan check applies the first five)"))
+    flow.add(heading("Tolerances (all on the deliverable)"))
     flow.extend(rows(_tolerance_rows(data), _HALF, size=6.6))
     _title_block(fig, data, pages)
 

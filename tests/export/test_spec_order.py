@@ -120,7 +120,7 @@ def test_8_fiducials_height_line_widths_and_tolerances(preset_sheet):
 def test_9_10_governing_file_and_acceptance(preset_sheet):
     d, text, data = preset_sheet
     assert "The surface is governed by the STEP files" in text
-    assert "substrate check SCAN --design manifest.json" in text
+    assert "substrate check SCAN --design manifest.json --polarity substrate" in text
     assert "exits 0 for every line" in text and "exit 1 rejects the part" in text
     assert "at least 5 whole dimples" in text and "5 of 5" in text
 
@@ -156,3 +156,18 @@ def test_explicit_values_are_not_marked_default(tmp_path):
     assert "silver" in text and "within 7 um (radius) of nominal, relative to A|B|C" in text
     assert "(default, derived)" in text  # the rotation still is
     assert "chrome-on-glass mask" in text
+
+
+def test_acceptance_names_the_deliverables_reference_profiles():
+    d = preset("1.0mm")
+    fake = {r: {"path": f"{r}.csv", "bytes": 1, "sha256": "0", "description": "", "polarity": p}
+            for r, p in (("profile_reference_row_x", "master"),
+                         ("profile_reference_row_x_substrate", "substrate"),
+                         ("profile_reference_row_60", "master"),
+                         ("profile_reference_row_60_substrate", "substrate"))}
+    acc = spec_data(d, fake)["order"]["acceptance"]
+    assert acc["reference_files"] == ("profile_reference_row_x_substrate.csv, "
+                                      "profile_reference_row_60_substrate.csv")
+    master = spec_data(d.replace(order={"deliverable": "master", "shrinkage_pct": []}), fake)
+    assert master["order"]["acceptance"]["reference_files"] == (
+        "profile_reference_row_x.csv, profile_reference_row_60.csv")
