@@ -147,7 +147,7 @@ _CAD_FORMS = (
      "minutes (bench/README.md)"),
     ("Optical design", ("zemax_grid_sag", "sag_xyz"),
      "the Zemax grid sag or the x-y-z sag table of one cell"),
-    ("Inspection", ("profile_reference_row_x", "profile_reference_row_60", "substrate_stl"),
+    ("Inspection", ("acceptance references", "substrate_stl"),
      "the reference profiles with substrate check (the acceptance criterion); the STL for "
      "3-D comparison within its stated chordal error (manifest: vertex placement)"),
     ("Mask", ("mask_pdf", "mask_gds", "mask_dxf", "mask_svg"),
@@ -155,10 +155,12 @@ _CAD_FORMS = (
 )
 
 
-def _cad_forms(artifacts: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+def _cad_forms(artifacts: dict[str, dict[str, Any]], refs: str) -> list[dict[str, Any]]:
     out = []
     for process, roles, use in _CAD_FORMS:
         files = [artifacts[r]["path"] for r in roles if r in artifacts]
+        if "acceptance references" in roles and refs != "not in this build":
+            files = refs.split(", ") + files
         out.append({"process": process, "files": files,
                     "use": use + ": " + (", ".join(files) if files else "not in this build")})
     return out
@@ -265,7 +267,7 @@ def spec_data(
         "title_block": _title_block(design, od),
         "order": od,
         "lattice": _lattice(design),
-        "cad_forms": _cad_forms(artifacts),
+        "cad_forms": _cad_forms(artifacts, od["acceptance"]["reference_files"]),
         "tool": {"name": "substrate", "version": __version__},
         "design_name": design.name,
         "design_sha256": _design_sha256(design),

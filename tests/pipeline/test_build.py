@@ -101,6 +101,8 @@ def test_cli_build_only_asked_formats_and_polarity(tmp_path, run_cli):
     (["build", "--pitch", "0.5"], "pitch_mm=0.5 must be >= dimple_diameter_mm=1"),
     (["build", "--stl-tolerance-um", "0"], "stl-tolerance-um=0 must be > 0"),
     (["build", "--formats", "iges"], "formats=iges"),
+    (["build", "--gds-levels", "0"], "gds-levels=0 must be a whole number in 2 .. 255"),
+    (["build", "--stl-vertices", "outside"], "--stl-vertices: invalid choice"),
     (["spec", "--diameter", "1.0", "--angle", "190"], "angle_deg=190"),
     (["spec", "--diameter", "1.0", "--angle", "70", "--sag", "0.05"], "do not describe one cap"),
 ])
