@@ -1,9 +1,12 @@
 """Shared by the export tests: the small plates they build, the cap formulas written out
 here (d = 2 R sin(t/2), h = R (1 - cos(t/2)), cap volume pi h^2 (3R - h) / 3), an
-independent hex block and sphere heights, and readers that reload STEP (OCC) and STL
-(trimesh)."""
+independent hex block and sphere heights, readers that reload STEP (OCC) and STL
+(trimesh), and the layout checks of a PDF from its own character boxes and stroked paths
+(pdfplumber)."""
 
 import math
+import re
+from types import SimpleNamespace
 from typing import NamedTuple
 
 import numpy as np
@@ -187,3 +190,122 @@ def hex_centres():
 def analytic_height_above_top():
     """``analytic_height_above_top(design, x, y, *, mirrored)``: sphere heights (mm)."""
     return _analytic_height_above_top
+
+
+# -- the layout of a PDF, from its character boxes and stroked paths (pdfplumber) -------------
+def _key(c):
+    return (c["fontname"].split("+")[-1], round(c["size"], 2), str(c.get("non_stroking_color")),
+            c["upright"])
+
+
+def _continues(cur, c) -> bool:
+    """Char ``c`` continues run ``cur``: same style and line, no gap (kerning allowed)."""
+    if _key(c) != cur["key"]:
+        return False
+    s, last = c["size"], cur["last"]
+    if c["upright"]:
+        gap = c["x0"] - last["x1"]
+        return abs(c["bottom"] - last["bottom"]) < 0.2 * s and -0.3 * s < gap < 0.05
+    gap = last["top"] - c["bottom"]
+    return abs(c["x0"] - last["x0"]) < 0.2 * s and -0.3 * s < gap < 0.05
+
+
+def text_runs(page) -> list[dict]:
+    """Strings as set: maximal runs of characters of one style on one line, each starting
+    where the one before ends; boxes span the inked characters (blanks excluded)."""
+    runs, cur = [], None
+    for c in page.chars:
+        if cur is not None and _continues(cur, c):
+            cur["text"] += c["text"]
+            cur["last"] = c
+        else:
+            cur = {"key": _key(c), "text": c["text"], "last": c, "box": None}
+            runs.append(cur)
+        if c["text"].strip():
+            b = cur["box"] or (c["x0"], c["top"], c["x1"], c["bottom"])
+            cur["box"] = (min(b[0], c["x0"]), min(b[1], c["top"]), max(b[2], c["x1"]),
+                          max(b[3], c["bottom"]))
+    return [r for r in runs if r["box"] is not None]
+
+
+def overlapping(runs, tol=0.15) -> list[tuple[str, str]]:
+    out = []
+    rs = sorted(runs, key=lambda r: r["box"][0])
+    for i, a in enumerate(rs):
+        for b in rs[i + 1:]:
+            if b["box"][0] >= a["box"][2] - tol:
+                break
+            if (min(a["box"][3], b["box"][3]) - max(a["box"][1], b["box"][1]) > tol
+                    and min(a["box"][2], b["box"][2]) - max(a["box"][0], b["box"][0]) > tol):
+                out.append((a["text"], b["text"]))
+    return out
+
+
+def stroked_segments(page) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    segs = []
+    for o in page.lines + page.curves + page.rects:
+        if not o.get("stroke"):
+            continue
+        if o["object_type"] == "rect":
+            x0, x1, t, b = o["x0"], o["x1"], o["top"], o["bottom"]
+            pts = [(x0, t), (x1, t), (x1, b), (x0, b), (x0, t)]
+        else:
+            pts = [(p[0], p[1]) for p in o["pts"]]
+        segs += list(zip(pts[:-1], pts[1:], strict=False))
+    return segs
+
+
+def _segment_meets_box(seg, box) -> bool:
+    """Liang-Barsky: does the segment enter the box?"""
+    (x0, y0), (x1, y1) = seg
+    t0, t1 = 0.0, 1.0
+    dx, dy = x1 - x0, y1 - y0
+    for p, q in ((-dx, x0 - box[0]), (dx, box[2] - x0), (-dy, y0 - box[1]), (dy, box[3] - y0)):
+        if p == 0:
+            if q < 0:
+                return False
+        elif p < 0:
+            t0 = max(t0, q / p)
+        else:
+            t1 = min(t1, q / p)
+    return t0 < t1
+
+
+def numbers_crossed(runs, segs, shrink=0.3) -> list[str]:
+    out = []
+    for r in runs:
+        if not re.search(r"\d", r["text"]):
+            continue
+        b = r["box"]
+        box = (b[0] + shrink, b[1] + shrink, b[2] - shrink, b[3] - shrink)
+        near = (s for s in segs if not (max(s[0][0], s[1][0]) < box[0]
+                                        or min(s[0][0], s[1][0]) > box[2]
+                                        or max(s[0][1], s[1][1]) < box[1]
+                                        or min(s[0][1], s[1][1]) > box[3]))
+        if any(_segment_meets_box(s, box) for s in near):
+            out.append(r["text"])
+    return out
+
+
+def layout_faults(path) -> list[str]:
+    import pdfplumber
+
+    faults = []
+    with pdfplumber.open(path) as pdf:
+        for n, page in enumerate(pdf.pages, 1):
+            runs = text_runs(page)
+            faults += [f"page {n}: {a!r} overlaps {b!r}" for a, b in overlapping(runs)]
+            faults += [f"page {n}: a line crosses {t!r}"
+                       for t in numbers_crossed(runs, stroked_segments(page))]
+            faults += [f"page {n}: {r['text']!r} leaves the page" for r in runs
+                       if r["box"][0] < 0 or r["box"][2] > page.width or r["box"][1] < 0
+                       or r["box"][3] > page.height]
+    return faults
+
+
+@pytest.fixture(scope="session")
+def pdf_layout():
+    """``pdf_layout.faults(path)``: overlapping text runs, stroked lines through a run with a
+    digit, text off the page; also ``text_runs(page)`` and ``stroked_segments(page)``."""
+    return SimpleNamespace(faults=layout_faults, text_runs=text_runs,
+                           stroked_segments=stroked_segments)

@@ -112,3 +112,9 @@ def test_spec_sheet_pdf_renders_and_repeats_exactly(package, tmp_path):
                      fiducials=package.extra["fiducials"], polarities=package.polarities)
     again = write_spec_pdf(package.design, data, tmp_path / "again.pdf")
     assert again.read_bytes() == pdf.read_bytes()
+
+
+def test_the_sheet_of_a_package_with_its_files_keeps_its_layout(package, pdf_layout):
+    pytest.importorskip("pdfplumber")
+    pdf = package.out_dir / package.artifacts["spec_sheet_pdf"]["path"]
+    assert pdf_layout.faults(pdf) == []
