@@ -238,8 +238,8 @@ def _order_page(flow: Flow, design: Design, data: dict[str, Any]) -> None:
                   "file's [order] table; (default, derived): computed from the design.", width,
                   size=6.3, style="n"))
     for title, items in order_sections(data["order"], design):
-        flow.add(heading(title))
-        flow.extend(rows(items, width, size=6.3, label_frac=0.3 if items[0][0] else 0.0))
+        flow.add(heading(title, size=8.6))
+        flow.extend(rows(items, width, size=6.2, label_frac=0.3 if items[0][0] else 0.0))
 
 
 def _files_pages(flow: Flow, data: dict[str, Any]) -> None:
