@@ -69,3 +69,12 @@ def test_nothing_is_cut_short(sheets, name):
         assert order[key].replace(" ", "") in flat, key
     assert data["order"]["acceptance"]["rule"].replace(" ", "") in flat
     assert data["order"]["governing"].replace(" ", "") in flat
+
+
+@pytest.mark.parametrize("name", ["1.0mm", "2.3mm"])
+def test_the_order_fits_its_page(sheets, name):
+    path, _ = sheets[name]
+    with pdfplumber.open(path) as pdf:
+        heads = [p.extract_text().splitlines()[1] for p in pdf.pages]
+    assert heads[1].endswith("spec sheet, order")
+    assert not any("order (continued)" in h for h in heads)
