@@ -9,11 +9,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from registration.artwork import write_dxf, write_gds, write_pdf, write_svg
+from registration.artwork import GDS_TONE, gds_layer_map, write_dxf, write_gds, write_pdf, write_svg
 from registration.fiducials import place_fiducials
 from registration.mask import CSV_COLUMNS, fiducials_csv, mask_artwork
 
-from ..export import gridsag, heightmap, preview, sampling, spec_sheet
+from ..export import gds_levels, gridsag, heightmap, preview, sampling, spec_sheet
+from ..export.features import made_at
 from ..export.mask_template import DEFAULT_SAMPLES, FORMAT_VERSION, write_mask_template
 from ..export.profiles import (
     BUILD_LINES,
@@ -23,15 +24,16 @@ from ..export.profiles import (
     write_reference_csv,
 )
 from ..export.step import write_step
+from ..export.step_cell import write_cell_step, write_instanced_step, write_lattice_table
 from ..export.stl import write_stl
 from ..io import atomic_write_text
 from ..optics import Film
 from ..reflectance import prepare, write_reflectance_film
 from .context import BuildContext
 
-__all__ = ["STAGES", "stage_centers", "stage_cad", "stage_mask_template", "stage_profiles",
-           "stage_mask", "stage_reflectance", "stage_heightmaps", "stage_previews",
-           "stage_spec_sheet"]
+__all__ = ["STAGES", "stage_centers", "stage_cad", "stage_cad_forms", "stage_mask_template",
+           "stage_profiles", "stage_mask", "stage_reflectance", "stage_heightmaps",
+           "stage_grayscale_gds", "stage_previews", "stage_spec_sheet"]
 
 
 def stage_centers(ctx: BuildContext) -> None:
@@ -42,19 +44,56 @@ def stage_centers(ctx: BuildContext) -> None:
     ctx.add("dimple_centers_csv", p, f"{len(c)} dimple centres, part coordinates (mm)")
 
 
+def as_made(ctx: BuildContext, polarity: str):
+    """(design, features, facts) of a polarity's files: the master's are drawn at the order's
+    master scale (shrinkage compensation), the substrate's at the design (as used)."""
+    k = ctx.design.order.scale(0) if polarity == "master" else 1.0
+    d, feats = made_at(ctx.design, k)
+    return d, feats, ({"scale": k, "scaled_for": "shrinkage of the mouldings to come"}
+                      if k != 1.0 else {})
+
+
 def stage_cad(ctx: BuildContext) -> None:
     """STEP and STL of each polarity (roles ``<polarity>_step``, ``<polarity>_stl``)."""
     o = ctx.options
     for pol in o.polarities:
+        d, feats, facts = as_made(ctx, pol)
         if "step" in o.formats:
             ctx.progress(f"STEP {pol}: {ctx.design.dimple_count} caps")
-            p, _ = write_step(ctx.design, ctx.path(f"{ctx.stem}_{pol}.step"), polarity=pol)
-            ctx.add(f"{pol}_step", p, f"{pol}: one closed solid, exact spherical faces (AP214, mm)")
+            p, _ = write_step(d, ctx.path(f"{ctx.stem}_{pol}.step"), polarity=pol,
+                              features=feats)
+            ctx.add(f"{pol}_step", p, f"{pol}: one closed solid, exact spherical faces (AP214, mm)",
+                    **facts)
         if "stl" in o.formats:
             ctx.progress(f"STL {pol}: chordal tolerance {o.stl_tolerance_mm * 1e3:g} um")
-            p, info = write_stl(ctx.design, ctx.path(f"{ctx.stem}_{pol}.stl"), polarity=pol,
-                                tolerance_mm=o.stl_tolerance_mm)
-            ctx.add(f"{pol}_stl", p, f"{pol}: binary STL, watertight", **info)
+            p, info = write_stl(d, ctx.path(f"{ctx.stem}_{pol}.stl"), polarity=pol,
+                                tolerance_mm=o.stl_tolerance_mm, features=feats,
+                                vertices=o.stl_vertices)
+            what = ("chordal error centred on the sphere (inspection reference)"
+                    if o.stl_vertices == "centred" else "vertices on the sphere")
+            ctx.add(f"{pol}_stl", p, f"{pol}: binary STL, watertight, {what}", **info, **facts)
+
+
+def stage_cad_forms(ctx: BuildContext) -> None:
+    """Forms of the master that open fast in CAD (roles ``master_cell_step``,
+    ``master_lattice_csv``, ``master_instanced_step``): the unit cell, where its copies go,
+    and the plate with the cell instanced on the lattice."""
+    o = ctx.options
+    if "master" not in o.polarities or "step" not in o.formats:
+        return
+    d, feats, facts = as_made(ctx, "master")
+    ctx.progress(f"CAD forms: unit cell, lattice table, {d.dimple_count} instances of the cell")
+    p, meta = write_cell_step(d, ctx.path(f"{ctx.stem}_master_cell.step"))
+    ctx.add("master_cell_step", p, "master unit cell: one cap as a closed solid, rim centre at "
+            "the origin (AP214, mm)", **meta, **facts)
+    t = write_lattice_table(d, ctx.path(f"{ctx.stem}_master_lattice.csv"), p.name)
+    ctx.add("master_lattice_csv", t, f"where each copy of {p.name} goes: the lattice sites in "
+            "the master's file frame (mm)", rows=d.dimple_count, **facts)
+    p, meta = write_instanced_step(d, ctx.path(f"{ctx.stem}_master_instanced.step"),
+                                   features=feats)
+    ctx.add("master_instanced_step", p, "master, instanced: the plate with its marks and one "
+            "cap mapped onto every lattice site through rows; opens in seconds (AP214, mm)",
+            **meta, **facts)
 
 
 def stage_mask_template(ctx: BuildContext) -> None:
@@ -132,10 +171,13 @@ def stage_mask(ctx: BuildContext) -> None:
     ctx.add("mask_svg", write_svg(art, ctx.path(f"{stem}.svg")),
             f"{what}; width/height in mm, 1 user unit = 1 mm", **meta)
     ctx.add("mask_dxf", write_dxf(art, ctx.path(f"{stem}.dxf")),
-            f"{what}; $INSUNITS = 4 (mm)", **meta)
-    if m.gds:
-        ctx.add("mask_gds", write_gds(art, ctx.path(f"{stem}.gds"), cell_name="MASK"),
-                f"{what}; GDSII, 1 user unit = 1 mm, 1 nm grid", **meta)
+            f"{what}; $INSUNITS = 4 (mm), each region one hatch", **meta)
+    if m.gds or design.order.mask == "chrome":
+        gds = write_gds(art, ctx.path(f"{stem}.gds"), cell_name="MASK")
+        ctx.add("mask_gds", gds, f"{what}; GDSII, 1 user unit = 1 um, 1 nm grid", **meta,
+                user_unit_um=1.0, database_unit_nm=1.0, tone=GDS_TONE)
+        lm = atomic_write_text(ctx.path(f"{stem}_layers.txt"), gds_layer_map(art, gds.name))
+        ctx.add("mask_gds_layers", lm, f"layer map and tone of {gds.name}")
     p = atomic_write_text(ctx.path(f"{ctx.stem}_fiducials.csv"),
                           fiducials_csv(design, fids, t, dimples=m.csv_dimples))
     ctx.add("fiducials_csv", p, "registration features (and dimple centres)" if m.csv_dimples
@@ -174,10 +216,12 @@ def stage_heightmaps(ctx: BuildContext) -> None:
     um, note = heightmap.plate_pixel_um(d, requested)
     if note:
         ctx.progress(note)
-    grid = sampling.plate_grid(d, um * 1e-3)
+    made, feats, facts = as_made(ctx, pol)
+    grid = sampling.plate_grid(made, um * 1e-3)
     ctx.progress(f"height map {pol}: {grid.nx} x {grid.ny} px at {um:g} um, 16-bit PNG")
-    p, meta = heightmap.write_heightmap_png(d, ctx.path(f"{d.name}_heightmap.png"), pixel_um=um,
-                                            polarity=pol)
+    p, meta = heightmap.write_heightmap_png(made, ctx.path(f"{d.name}_heightmap.png"),
+                                            pixel_um=um, polarity=pol, features=feats)
+    meta.update(facts)
     if note:
         meta["note"] = note
     ctx.add("heightmap_png", p,
@@ -200,20 +244,45 @@ def stage_heightmaps(ctx: BuildContext) -> None:
             f"over a {meta['region_mm'][0]:.3g} mm region", **meta)
 
 
+def stage_grayscale_gds(ctx: BuildContext) -> None:
+    """Grayscale GDSII of each polarity (roles ``<polarity>_grayscale_gds`` and its layer map
+    ``<polarity>_grayscale_gds_layers``): one cap cell of N level contours on the lattice."""
+    o = ctx.options
+    for pol in o.polarities:
+        d, feats, facts = as_made(ctx, pol)
+        ctx.progress(f"grayscale GDS {pol}: {o.gds_levels} levels, one cap cell on the lattice")
+        p, meta = gds_levels.write_grayscale_gds(
+            d, ctx.path(f"{ctx.stem}_{pol}_grayscale.gds"), polarity=pol, levels=o.gds_levels,
+            level_map=o.gds_level_map, features=feats)
+        ctx.add(f"{pol}_grayscale_gds", p,
+                f"{pol} for grayscale lithography and laser writers: GDSII, {o.gds_levels} "
+                f"height levels of {meta['level_step_um']:.4g} um, 1 um user unit",
+                **meta, **facts)
+        lm = atomic_write_text(ctx.path(f"{ctx.stem}_{pol}_grayscale_layers.txt"),
+                               gds_levels.layer_map_text(d, o.gds_levels, o.gds_level_map, pol,
+                                                         p.name))
+        ctx.add(f"{pol}_grayscale_gds_layers", lm, f"layer map and tone of {p.name}")
+
+
 def stage_previews(ctx: BuildContext) -> None:
     """The whole-sheet and close-up previews of the master (or the first polarity)."""
     d = ctx.design
     pol = ctx.options.shown_polarity
     w, h = preview.WINDOW_PX
     ctx.progress(f"preview {pol}: whole sheet, {w} x {h} px (pyvista off screen)")
-    p = preview.render_sheet(d, ctx.path(f"{d.name}_preview_sheet.png"), polarity=pol)
-    ctx.add("preview_sheet_png", p, f"{pol} rendered, whole sheet (picture, not for manufacture)",
-            polarity=pol, samples_long_side=preview.sheet_samples(d), vertical_exaggeration=1)
-    ctx.progress(f"preview {pol}: close-up of {preview.CLOSEUP_PITCHES:g} pitches")
-    p = preview.render_closeup(d, ctx.path(f"{d.name}_preview_closeup.png"), polarity=pol)
+    look = {"vertical_exaggeration": 1, "projection": "parallel, from the front (-y)",
+            "lighting": "key light from the picture's upper left"}
+    p, meta = preview.render_sheet_meta(d, ctx.path(f"{d.name}_preview_sheet.png"), polarity=pol)
+    ctx.add("preview_sheet_png", p, f"{pol} rendered, whole sheet, titled, scale bar, fiducials "
+            "marked (picture, not for manufacture)", polarity=pol,
+            samples_long_side=preview.sheet_samples(d), **look, **meta)
+    side = preview.closeup_side_mm(d)
+    ctx.progress(f"preview {pol}: close-up, {side:g} mm square")
+    p, meta = preview.render_closeup_meta(d, ctx.path(f"{d.name}_preview_closeup.png"),
+                                          polarity=pol)
     ctx.add("preview_closeup_png", p,
-            f"{pol} rendered, close-up of a few cells (picture, not for manufacture)",
-            polarity=pol, region_pitches=preview.CLOSEUP_PITCHES, vertical_exaggeration=1)
+            f"{pol} rendered, close-up {side:g} mm square with its scale bar (picture, not for "
+            "manufacture)", polarity=pol, **look, **meta)
 
 
 def stage_spec_sheet(ctx: BuildContext) -> None:
@@ -234,11 +303,13 @@ def stage_spec_sheet(ctx: BuildContext) -> None:
 STAGES: tuple[tuple[str, Callable[[BuildContext], None]], ...] = (
     ("dimple centres", stage_centers),
     ("CAD", stage_cad),
+    ("CAD forms", stage_cad_forms),
     ("mask sampling template", stage_mask_template),
     ("reference profiles", stage_profiles),
     ("mask artwork", stage_mask),
     ("reflectance film", stage_reflectance),
     ("height maps", stage_heightmaps),
+    ("grayscale GDS", stage_grayscale_gds),
     ("previews", stage_previews),
     ("spec sheet", stage_spec_sheet),
 )

@@ -1,0 +1,209 @@
+"""CAD forms of the master that open fast where the single solid is large:
+
+* the unit cell (:func:`write_cell_step`): one cap as a closed solid, its spherical face on
+  its rim disc, in the cell's own frame (rim centre at the origin, apex on +z), and
+  :func:`write_lattice_table`, where each copy of it goes (the master's file frame);
+* the instanced master (:func:`write_instanced_step`): the plate with its fiducials as one
+  solid, and the cap instanced on every lattice site in two levels, like the GDSII's arrays:
+  the cap is mapped along a row (one representation per row length), and each row is
+  mapped onto its place (STEP ``REPRESENTATION_MAP`` and ``MAPPED_ITEM``). A reader builds
+  one cap and one row of each length and places copies, so an A4 sheet opens in about a
+  second where its single solid takes minutes (``bench/bench_cad_forms.py``; an AP214
+  assembly of one NEXT_ASSEMBLY_USAGE_OCCURRENCE per dimple was measured too and transfers
+  superlinearly, 8 s for 6,400 caps, so it is not offered).
+
+The union of the instanced solids is the master of :mod:`substrate.export.step` (the caps
+stand on the plate top; the solids touch, they are not fused). Written directly like that
+module: deterministic, no OCC.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from ..io import atomic_open, atomic_write_text
+from ..model.design import Design
+from ..version import __version__ as _version
+from .features import Feature, features_for, mirrored
+from .step import _STAMP, _axes_and_top_plane, _f, _plate_faces, _pt, _refs, _Writer
+
+__all__ = ["write_cell_step", "write_instanced_step", "write_lattice_table", "master_sites",
+           "rows_of"]
+
+
+def master_sites(design: Design) -> np.ndarray:
+    """The lattice sites in the master's file frame (mirrored, x = W - x)."""
+    c = design.lattice.centers.copy()
+    c[:, 0] = design.size_mm[0] - c[:, 0]  # type: ignore[index]
+    return c
+
+
+def _cap_solid(W: _Writer, design: Design, ax) -> int:
+    """A cap on its rim disc, rim centre at the origin: two faces sharing one circle edge."""
+    cap = design.cap
+    r, R, h = cap.rim_radius_mm, cap.radius_mm, cap.sag_mm
+    o = W.add("CARTESIAN_POINT('',(0.,0.,0.))")
+    p0 = W.add(f"CARTESIAN_POINT('',{_pt(r, 0.0, 0.0)})")
+    v0 = W.add(f"VERTEX_POINT('',#{p0})")
+    rim_ax = W.add(f"AXIS2_PLACEMENT_3D('',#{o},#{ax.z},#{ax.x})")
+    circle = W.add(f"CIRCLE('',#{rim_ax},{_f([r])[0]})")
+    edge = W.add(f"EDGE_CURVE('',#{v0},#{v0},#{circle},.T.)")
+    c = W.add(f"CARTESIAN_POINT('',{_pt(0.0, 0.0, h - R)})")
+    # as in the plate's solid: sphere axis horizontal, seam away from the cap
+    sph_ax = W.add(f"AXIS2_PLACEMENT_3D('',#{c},#{ax.x},#{ax.mz})")
+    sphere = W.add(f"SPHERICAL_SURFACE('',#{sph_ax},{_f([R])[0]})")
+    top = W.face(W.loop([(edge, True)]), sphere, ".T.")
+    base_ax = W.add(f"AXIS2_PLACEMENT_3D('',#{o},#{ax.mz},#{ax.x})")
+    base = W.face(W.loop([(edge, False)]), W.add(f"PLANE('',#{base_ax})"), ".T.")
+    shell = W.add(f"CLOSED_SHELL('',(#{top},#{base}))")
+    return W.add(f"MANIFOLD_SOLID_BREP('cap',#{shell})")
+
+
+def _plate_solid(W: _Writer, design: Design, feats: list[Feature], ax, top_plane: int) -> int:
+    """The plate with its marks and pin holes, without caps (the border face is the whole
+    plate top)."""
+    no_caps = SimpleNamespace(border_loops=[])
+    faces = _plate_faces(W, design, no_caps, np.zeros(0, np.int64), feats, "master", ax,
+                         top_plane)
+    shell = W.add(f"CLOSED_SHELL('',{_refs(faces)})")
+    return W.add(f"MANIFOLD_SOLID_BREP('plate',#{shell})")
+
+
+class _Context:
+    """Units, contexts and the entities every product shares."""
+
+    def __init__(self, W: _Writer):
+        u_len = W.add("( LENGTH_UNIT() NAMED_UNIT(*) SI_UNIT(.MILLI.,.METRE.) )")
+        u_ang = W.add("( NAMED_UNIT(*) PLANE_ANGLE_UNIT() SI_UNIT($,.RADIAN.) )")
+        u_sr = W.add("( NAMED_UNIT(*) SI_UNIT($,.STERADIAN.) SOLID_ANGLE_UNIT() )")
+        unc = W.add(f"UNCERTAINTY_MEASURE_WITH_UNIT(LENGTH_MEASURE(1.E-07),#{u_len},"
+                    "'distance_accuracy_value','confusion accuracy')")
+        self.ctx = W.add("( GEOMETRIC_REPRESENTATION_CONTEXT(3) "
+                         f"GLOBAL_UNCERTAINTY_ASSIGNED_CONTEXT((#{unc})) "
+                         f"GLOBAL_UNIT_ASSIGNED_CONTEXT((#{u_len},#{u_ang},#{u_sr})) "
+                         "REPRESENTATION_CONTEXT('Context #1','3D Context with UNIT and "
+                         "UNCERTAINTY') )")
+        self.app = W.add("APPLICATION_CONTEXT('core data for automotive mechanical design "
+                         "processes')")
+        W.add("APPLICATION_PROTOCOL_DEFINITION('international standard','automotive_design',"
+              f"2000,#{self.app})")
+        self.pc = W.add(f"PRODUCT_CONTEXT('',#{self.app},'mechanical')")
+        self.pdc = W.add(f"PRODUCT_DEFINITION_CONTEXT('part definition',#{self.app},'design')")
+
+    def product(self, W: _Writer, name: str, items: list[int], kind: str) -> tuple[int, int]:
+        """A product whose shape is ``items``; returns (product definition, representation)."""
+        rep = W.add(f"{kind}('{name}',{_refs(items)},#{self.ctx})")
+        prod = W.add(f"PRODUCT('{name}','{name}','',(#{self.pc}))")
+        pdf = W.add(f"PRODUCT_DEFINITION_FORMATION('','',#{prod})")
+        pd = W.add(f"PRODUCT_DEFINITION('design','',#{pdf},#{self.pdc})")
+        pds = W.add(f"PRODUCT_DEFINITION_SHAPE('','',#{pd})")
+        W.add(f"SHAPE_DEFINITION_REPRESENTATION(#{pds},#{rep})")
+        W.add(f"PRODUCT_RELATED_PRODUCT_CATEGORY('part',$,(#{prod}))")
+        return pd, rep
+
+
+def _file(W: _Writer, design: Design, what: str, name: str) -> str:
+    head = ("ISO-10303-21;\nHEADER;\n"
+            f"FILE_DESCRIPTION(('{what} of {design.name}'),'2;1');\n"
+            f"FILE_NAME('{name}','{_STAMP}',('substrate'),(''),'substrate {_version}',"
+            f"'substrate {_version}','');\n"
+            "FILE_SCHEMA(('AUTOMOTIVE_DESIGN { 1 0 10303 214 1 1 1 1 }'));\nENDSEC;\nDATA;\n")
+    return head + "\n".join(W.lines) + "\nENDSEC;\nEND-ISO-10303-21;\n"
+
+
+def write_cell_step(design: Design, path: str | Path) -> tuple[Path, dict[str, Any]]:
+    """The unit cell: one cap of the master as a closed solid in its own frame."""
+    path = Path(path)
+    W = _Writer()
+    ax, _ = _axes_and_top_plane(W, 0.0)
+    solid = _cap_solid(W, design, ax)
+    ctx = _Context(W)
+    o = W.add("CARTESIAN_POINT('',(0.,0.,0.))")
+    origin = W.add(f"AXIS2_PLACEMENT_3D('',#{o},#{ax.z},#{ax.x})")
+    ctx.product(W, "cap", [origin, solid], "ADVANCED_BREP_SHAPE_REPRESENTATION")
+    text = _file(W, design, "unit cell (one master cap, rim centre at the origin)", path.name)
+    with atomic_open(path) as fh:
+        fh.write(text.encode("ascii"))
+    cap = design.cap
+    return path, {"frame": "cell: rim centre at the origin, rim on z = 0, apex on +z",
+                  "radius_mm": cap.radius_mm, "sag_mm": cap.sag_mm,
+                  "rim_diameter_mm": design.dimple_diameter_mm}
+
+
+def write_lattice_table(design: Design, path: str | Path, cell_name: str) -> Path:
+    """Where each copy of the unit cell goes: ``index,x_mm,y_mm,z_mm`` in the master's file
+    frame, with the lattice vectors and the phase in ``#`` lines."""
+    c = master_sites(design)
+    a, b = design.lattice.basis
+    t = design.base_thickness_mm
+    head = [f"# {design.name}: place {cell_name} (rim centre at its origin) at each row, "
+            "unrotated; master file frame (mirrored, x = W - x_part), mm",
+            f"# part-coordinate lattice vectors a = ({a[0]:.6f}, {a[1]:.6f}), b = ({b[0]:.6f}, "
+            f"{b[1]:.6f}); in the master frame x is reversed",
+            f"# {len(c)} sites; the plate top is z = {t:g}", "index,x_mm,y_mm,z_mm"]
+    rows = [f"{i},{x:.6f},{y:.6f},{t:.6f}" for i, (x, y) in enumerate(c)]
+    return atomic_write_text(path, "\n".join(head + rows) + "\n")
+
+
+def rows_of(sites: np.ndarray, pitch_mm: float, angle_deg: float
+            ) -> dict[int, list[tuple[float, float]]]:
+    """Runs of sites one pitch apart along the rows: run length -> the first site of each."""
+    along, across = (0, 1) if angle_deg == 0 else (1, 0)
+    tol = 1e-6 * pitch_mm
+    out: dict[int, list[tuple[float, float]]] = {}
+    keys = np.round(sites[:, across] / tol)
+    for k in np.unique(keys):
+        row = sites[keys == k]
+        row = row[np.argsort(row[:, along])]
+        breaks = np.nonzero(np.abs(np.diff(row[:, along]) - pitch_mm) > tol)[0] + 1
+        for run in np.split(row, breaks):
+            out.setdefault(len(run), []).append((float(run[0, 0]), float(run[0, 1])))
+    return out
+
+
+def write_instanced_step(design: Design, path: str | Path,
+                         features: list[Feature] | None = None) -> tuple[Path, dict[str, Any]]:
+    """The master as the plate (with its marks) and one cap instanced on every lattice
+    site, through rows (see the module doc)."""
+    path = Path(path)
+    W = _Writer()
+    t = design.base_thickness_mm
+    ax, top_plane = _axes_and_top_plane(W, t)
+    feats = features_for(design) if features is None else features
+    feats = [mirrored(f, design.size_mm[0]) for f in feats]  # type: ignore[index]
+    plate = _plate_solid(W, design, feats, ax, top_plane)
+    cap = _cap_solid(W, design, ax)
+    ctx = _Context(W)
+    o = W.add("CARTESIAN_POINT('',(0.,0.,0.))")
+    origin = W.add(f"AXIS2_PLACEMENT_3D('',#{o},#{ax.z},#{ax.x})")
+    cap_rep = W.add(f"ADVANCED_BREP_SHAPE_REPRESENTATION('cap',(#{origin},#{cap}),#{ctx.ctx})")
+    cap_map = W.add(f"REPRESENTATION_MAP(#{origin},#{cap_rep})")
+    step = np.array([1.0, 0.0]) if design.lattice_angle_deg == 0 else np.array([0.0, 1.0])
+    rows = rows_of(master_sites(design), design.pitch_mm, design.lattice_angle_deg)
+    items: list[int] = []
+    for n, starts in sorted(rows.items()):
+        offs = np.arange(n)[:, None] * step * design.pitch_mm
+        row_rep = W.add(f"SHAPE_REPRESENTATION('row of {n}',"
+                        f"{_refs([origin, *_mapped(W, cap_map, offs, 0.0, ax)])},#{ctx.ctx})")
+        row_map = W.add(f"REPRESENTATION_MAP(#{origin},#{row_rep})")
+        items += _mapped(W, row_map, np.array(starts), t, ax)
+    ctx.product(W, f"{design.name}_master_instanced", [origin, plate, *items],
+                "SHAPE_REPRESENTATION")
+    n_sites = sum(n * len(v) for n, v in rows.items())
+    text = _file(W, design, f"master: plate and {n_sites} instances of one cap", path.name)
+    with atomic_open(path) as fh:
+        fh.write(text.encode("ascii"))
+    return path, {"instances": n_sites, "row_kinds": len(rows),
+                  "rows": sum(len(v) for v in rows.values()),
+                  "frame": "master file frame: mirrored, x = plate width - x_part"}
+
+
+def _mapped(W: _Writer, rep_map: int, xy: np.ndarray, z: float, ax) -> list[int]:
+    """MAPPED_ITEMs of ``rep_map`` placed (unrotated) at the points ``xy`` at height ``z``."""
+    pts = W.block([f"CARTESIAN_POINT('',{_pt(x, y, z)})" for x, y in xy])
+    places = W.block([f"AXIS2_PLACEMENT_3D('',#{p},#{ax.z},#{ax.x})" for p in pts])
+    return W.block([f"MAPPED_ITEM('',#{rep_map},#{p})" for p in places]).tolist()
