@@ -117,19 +117,25 @@ def _surface_grid(pv, design: Design, x0, x1, y0, y1, n_long: int, polarity: str
     return top, sides
 
 
+_HELD = threading.local()
+
+
 @contextlib.contextmanager
 def _interrupt_after():
-    """Hold Ctrl-C while VTK renders (an interrupt inside its C++ can crash the process) and
-    raise it when the render is done."""
-    if threading.current_thread() is not threading.main_thread():
+    """Hold Ctrl-C while VTK works (an interrupt inside its C++, from loading pyvista to the
+    last pixel, can crash the process) and raise it when the block is done. Nested uses
+    share the outer hold."""
+    if threading.current_thread() is not threading.main_thread() or getattr(_HELD, "on", False):
         yield
         return
+    _HELD.on = True
     hit: list[int] = []
     old = signal.signal(signal.SIGINT, lambda signum, frame: hit.append(signum))
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, old)
+        _HELD.on = False
     if hit:
         raise KeyboardInterrupt
 
@@ -318,7 +324,11 @@ def render_sheet(design: Design, path: str | Path, *, polarity: str = "master") 
 def render_sheet_meta(design: Design, path: str | Path, *, polarity: str = "master"
                       ) -> tuple[Path, dict[str, Any]]:
     """:func:`render_sheet`, and the picture's facts for the manifest."""
-    path = Path(path)
+    with _interrupt_after():
+        return _sheet(design, Path(path), polarity)
+
+
+def _sheet(design: Design, path: Path, polarity: str) -> tuple[Path, dict[str, Any]]:
     w, h = design.size_mm  # type: ignore[misc]
     t = design.base_thickness_mm
     cam = _camera((w / 2, h / 2, t / 2), max(w, h), 48.0, 0.0, 1.55)
@@ -341,7 +351,11 @@ def render_closeup(design: Design, path: str | Path, *, polarity: str = "master"
 def render_closeup_meta(design: Design, path: str | Path, *, polarity: str = "master"
                         ) -> tuple[Path, dict[str, Any]]:
     """:func:`render_closeup`, and the picture's facts for the manifest."""
-    path = Path(path)
+    with _interrupt_after():
+        return _closeup(design, Path(path), polarity)
+
+
+def _closeup(design: Design, path: Path, polarity: str) -> tuple[Path, dict[str, Any]]:
     cx, cy = region_centre(design, polarity)
     half = closeup_side_mm(design) / 2
     t = design.base_thickness_mm
