@@ -44,11 +44,9 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from substrate import preset  # noqa: E402
-from substrate.optics import Film  # noqa: E402
-from substrate.reflectance import (  # noqa: E402
+from substrate import preset
+from substrate.optics import Film
+from substrate.reflectance import (
     ReflectanceOptions,
     arc_lights,
     prepare,
@@ -56,10 +54,10 @@ from substrate.reflectance import (  # noqa: E402
     simulate,
     write_ptm,
 )
-from substrate.reflectance.halftone import echo_model  # noqa: E402
-from substrate.reflectance.output import write_reflectance_film  # noqa: E402
-from substrate.reflectance.sheet import write_film_pdf, write_film_tiff  # noqa: E402
-from substrate.reflectance.simulate import trace, view_vector  # noqa: E402
+from substrate.reflectance.halftone import echo_model
+from substrate.reflectance.output import write_reflectance_film
+from substrate.reflectance.sheet import write_film_pdf, write_film_tiff
+from substrate.reflectance.simulate import trace, view_vector
 
 FILM_MAX_S = 30.0
 SIM_MAX_S = 60.0

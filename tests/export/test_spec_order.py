@@ -1,4 +1,4 @@
-"""The spec sheet answers the twelve questions a vendor would otherwise ask (issue 11), for
+"""The spec sheet answers the twelve questions a vendor would otherwise ask, for
 both presets, from the PDF's own text; the numbers it derives are recomputed here from the
 formulas (registration budget, focal length, as-made sizes under shrinkage)."""
 

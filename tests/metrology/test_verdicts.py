@@ -96,7 +96,7 @@ def test_good_parts_far_off_the_apex_never_fail(kit, tmp_path, capsys, design_fi
                    if d["verdict"] == "inconclusive")
 
 
-UNIFORM = {  # every dimple of the line alike: the bad parts
+UNIFORM = {  # every dimple of the line alike: bad parts that once passed
     "2.5 um shallow, radius held, on the apex": ("1.0mm", "substrate", 0.0,
                                                  {"dsag_um": -2.5}),
     "8 um shallow": ("1.0mm", "substrate", 0.0, {"dsag_um": -8.0}),
