@@ -1,6 +1,6 @@
 """Shared by every test: the cap formulas written out independently of the code under test
-(R = (d/2) / sin(t/2), h = R (1 - cos(t/2)), cap volume pi h^2 (3R - h) / 3), and the command
-line run in a subprocess."""
+(R = (d/2) / sin(t/2), h = R (1 - cos(t/2)), cap volume pi h^2 (3R - h) / 3), the command
+line run in a subprocess, and the small design and the package its stages build."""
 
 import math
 import os
@@ -34,3 +34,37 @@ def analytic_cap():
 def run_cli():
     """``run_cli(*args, cwd=None)``: ``python -m substrate ARGS``, output captured as text."""
     return _run_cli
+
+
+def _small_design(**kw):
+    """An 8 x 8.4 mm plate of 1 mm, 70 deg caps at 1.05 mm pitch, no marks."""
+    from substrate import Design
+
+    fields = dict(name="pkg", dimple_diameter_mm=1.0, subtended_angle_deg=70.0, pitch_mm=1.05,
+                  size_mm=(8.0, 8.4), margin_mm=1.0, base_thickness_mm=2.0, fiducial_kind="none")
+    fields.update(kw)
+    return Design(**fields)
+
+
+@pytest.fixture(scope="session")
+def small_design():
+    """``small_design(**changes)``: an 8 x 8.4 mm plate of 1 mm, 70 deg caps at 1.05 mm."""
+    return _small_design
+
+
+@pytest.fixture(scope="module")
+def package(tmp_path_factory):
+    """Centres, height maps and the spec sheet of the small design, as the build runs them."""
+    from substrate.pipeline import BuildContext, BuildOptions
+    from substrate.pipeline.stages import stage_centers, stage_heightmaps, stage_spec_sheet
+
+    out = tmp_path_factory.mktemp("pkg")
+    ctx = BuildContext(design=_small_design(), out_dir=out,
+                       options=BuildOptions(heightmap_pixel_um=20.0))
+    ctx.extra["fiducials"] = [
+        {"id": "F1", "kind": "cross", "x_mm": 0.5, "y_mm": 0.5, "size_mm": 0.4},
+        {"id": "F2", "kind": "cross", "x_mm": 7.5, "y_mm": 0.5, "size_mm": 0.4},
+    ]
+    for fn in (stage_centers, stage_heightmaps, stage_spec_sheet):
+        fn(ctx)
+    return ctx

@@ -99,14 +99,6 @@ def _load_stl(path):
     return trimesh.load(path, file_type="stl", process=True)
 
 
-def _small_design(**kw) -> Design:
-    fields = dict(name="pkg", dimple_diameter_mm=D_MM, subtended_angle_deg=THETA_DEG,
-                  pitch_mm=PITCH_MM, size_mm=(8.0, 8.4), margin_mm=1.0, base_thickness_mm=2.0,
-                  fiducial_kind="none")
-    fields.update(kw)
-    return Design(**fields)
-
-
 def _hex_centres(design: Design) -> np.ndarray:
     """Independent centred hex block: rows along x, odd rows shifted by half a pitch, every
     rim inside the field (plate minus margin)."""
@@ -166,12 +158,6 @@ def read_step():
 def load_stl():
     """``load_stl(path)``: the STL as a processed trimesh."""
     return _load_stl
-
-
-@pytest.fixture(scope="session")
-def small_design():
-    """``small_design(**changes)``: an 8 x 8.4 mm plate of 1 mm, 70 deg caps at 1.05 mm."""
-    return _small_design
 
 
 @pytest.fixture(scope="session")

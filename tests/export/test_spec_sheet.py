@@ -11,23 +11,6 @@ import numpy as np
 import pytest
 
 from substrate.export.spec_sheet import spec_data, write_spec_pdf
-from substrate.pipeline import BuildContext, BuildOptions
-from substrate.pipeline.stages import stage_centers, stage_heightmaps, stage_spec_sheet
-
-
-@pytest.fixture(scope="module")
-def package(tmp_path_factory, small_design):
-    """Centres, height maps and the spec sheet of the small design, as the build runs them."""
-    out = tmp_path_factory.mktemp("pkg")
-    ctx = BuildContext(design=small_design(), out_dir=out,
-                       options=BuildOptions(heightmap_pixel_um=20.0))
-    ctx.extra["fiducials"] = [
-        {"id": "F1", "kind": "cross", "x_mm": 0.5, "y_mm": 0.5, "size_mm": 0.4},
-        {"id": "F2", "kind": "cross", "x_mm": 7.5, "y_mm": 0.5, "size_mm": 0.4},
-    ]
-    for fn in (stage_centers, stage_heightmaps, stage_spec_sheet):
-        fn(ctx)
-    return ctx
 
 
 @pytest.fixture(scope="module")

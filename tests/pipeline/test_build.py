@@ -7,37 +7,14 @@ import math
 
 import pytest
 
-from substrate import Design, preset
+from substrate import preset
 from substrate.errors import ExportError
-from substrate.pipeline import STAGES, BuildContext, BuildOptions
+from substrate.pipeline import STAGES
 from substrate.pipeline import builder as build_mod
-from substrate.pipeline.stages import stage_centers, stage_heightmaps, stage_spec_sheet
 
 D_MM, THETA_DEG, PITCH_MM = 1.0, 70.0, 1.05
 R_MM = D_MM / 2 / math.sin(math.radians(THETA_DEG) / 2)  # radius of curvature
 H_MM = R_MM * (1 - math.cos(math.radians(THETA_DEG) / 2))  # sag
-
-
-def small(**kw) -> Design:
-    fields = dict(name="pkg", dimple_diameter_mm=D_MM, subtended_angle_deg=THETA_DEG,
-                  pitch_mm=PITCH_MM, size_mm=(8.0, 8.4), margin_mm=1.0, base_thickness_mm=2.0,
-                  fiducial_kind="none")
-    fields.update(kw)
-    return Design(**fields)
-
-
-@pytest.fixture(scope="module")
-def package(tmp_path_factory):
-    """Centres, height maps and the spec sheet of the small design, as the build runs them."""
-    out = tmp_path_factory.mktemp("pkg")
-    ctx = BuildContext(design=small(), out_dir=out, options=BuildOptions(heightmap_pixel_um=20.0))
-    ctx.extra["fiducials"] = [
-        {"id": "F1", "kind": "cross", "x_mm": 0.5, "y_mm": 0.5, "size_mm": 0.4},
-        {"id": "F2", "kind": "cross", "x_mm": 7.5, "y_mm": 0.5, "size_mm": 0.4},
-    ]
-    for fn in (stage_centers, stage_heightmaps, stage_spec_sheet):
-        fn(ctx)
-    return ctx
 
 
 def test_order_package_stages_are_registered_and_the_spec_sheet_is_last():
