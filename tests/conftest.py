@@ -68,3 +68,32 @@ def package(tmp_path_factory):
     for fn in (stage_centers, stage_heightmaps, stage_spec_sheet):
         fn(ctx)
     return ctx
+
+
+#: render at 1270 dpi: >= 1200 dpi and exactly 50 px/mm, so a 50 mm page is 2500 px
+DPI = 1270
+
+
+def _render(pdf_path, dpi=DPI):
+    """Grey PDFium raster as darkness in [0, 1], and the page size in mm from the PDF."""
+    pdfium = pytest.importorskip("pypdfium2")
+    doc = pdfium.PdfDocument(str(pdf_path))
+    try:
+        page = doc[0]
+        w_pt, h_pt = page.get_size()
+        n = round(w_pt * dpi / 72)
+        # a hair under n / w_pt so PDFium's bitmap is n pixels wide, not n + 1 (it rounds up
+        # and stretches the page over the whole bitmap)
+        bitmap = page.render(scale=n / w_pt * (1 - 1e-6), grayscale=True)
+        a = bitmap.to_numpy()
+        page.close()
+    finally:
+        doc.close()
+    a = a[..., 0] if a.ndim == 3 else a
+    return 1.0 - a.astype(float) / 255.0, (w_pt / 72 * 25.4, h_pt / 72 * 25.4)
+
+
+@pytest.fixture
+def render():
+    """``render(pdf_path, dpi=1270)``: (darkness raster, page size in mm) by PDFium."""
+    return _render

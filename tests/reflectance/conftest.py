@@ -1,7 +1,7 @@
 """Shared by the reflectance tests: independent generators of reflectance data (a Lambertian
 and a Phong-lit relief, a textured sphere as in the seed's Fig. 9), a least-squares PTM fit
 written here with ``numpy.linalg.lstsq``, a PTM file writer written here byte by byte, a
-small design, and a real PDF renderer (PDFium)."""
+small design (the PDF renderer is the root conftest's ``render``)."""
 
 import math
 
@@ -130,29 +130,6 @@ def relief_ptm(tmp_path_factory):
     path = tmp_path_factory.mktemp("ptm") / "relief.ptm"
     write_ptm(path, "PTM_FORMAT_LUM", coef * 255)
     return path, coef
-
-
-def _render(pdf_path, dpi=1270):
-    """Grey PDFium raster as darkness in [0, 1], and the page size in mm from the PDF."""
-    pdfium = pytest.importorskip("pypdfium2")
-    doc = pdfium.PdfDocument(str(pdf_path))
-    try:
-        page = doc[0]
-        w_pt, h_pt = page.get_size()
-        n = round(w_pt * dpi / 72)
-        bitmap = page.render(scale=n / w_pt * (1 - 1e-6), grayscale=True)
-        a = bitmap.to_numpy()
-        page.close()
-    finally:
-        doc.close()
-    a = a[..., 0] if a.ndim == 3 else a
-    return 1.0 - a.astype(float) / 255.0, (w_pt / 72 * 25.4, h_pt / 72 * 25.4)
-
-
-@pytest.fixture
-def render():
-    """``render(pdf_path, dpi=1270)``: (darkness raster, page size in mm)."""
-    return _render
 
 
 @pytest.fixture(scope="session")

@@ -1,5 +1,6 @@
-"""Shared by the registration tests: a real PDF renderer (PDFium), connected dark regions of
-its raster, the mask stage run on a design, and the mask frame written out independently."""
+"""Shared by the registration tests: connected dark regions of a PDFium raster (the
+renderer is the root conftest's ``render``), the mask stage run on a design, and the mask
+frame written out independently."""
 
 import csv
 import io
@@ -11,28 +12,6 @@ import pytest
 from registration.mask import MaskOptions
 from substrate.pipeline import BuildContext, BuildOptions, write_manifest
 from substrate.pipeline.stages import stage_mask
-
-#: render at 1270 dpi: >= 1200 dpi and exactly 50 px/mm, so a 50 mm page is 2500 px
-DPI = 1270
-
-
-def _render(pdf_path, dpi=DPI):
-    """Grey PDFium raster as darkness in [0, 1], and the page size in mm from the PDF."""
-    pdfium = pytest.importorskip("pypdfium2")
-    doc = pdfium.PdfDocument(str(pdf_path))
-    try:
-        page = doc[0]
-        w_pt, h_pt = page.get_size()
-        n = round(w_pt * dpi / 72)
-        # a hair under n / w_pt so PDFium's bitmap is n pixels wide, not n + 1 (it rounds up
-        # and stretches the page over the whole bitmap)
-        bitmap = page.render(scale=n / w_pt * (1 - 1e-6), grayscale=True)
-        a = bitmap.to_numpy()
-        page.close()
-    finally:
-        doc.close()
-    a = a[..., 0] if a.ndim == 3 else a
-    return 1.0 - a.astype(float) / 255.0, (w_pt / 72 * 25.4, h_pt / 72 * 25.4)
 
 
 def _components(dark, page_mm):
@@ -72,10 +51,6 @@ def _build(tmp_path, design, **mask):
     return ctx, man, rows
 
 
-@pytest.fixture
-def render():
-    """``render(pdf_path, dpi=1270)``: (darkness raster, page size in mm)."""
-    return _render
 
 
 @pytest.fixture
