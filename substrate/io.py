@@ -18,10 +18,10 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import BinaryIO
 
-from .errors import OutputError
+from .errors import OutputError, SubstrateError
 
 __all__ = ["atomic_open", "atomic_path", "atomic_write_bytes", "atomic_write_text",
-           "check_output_target", "sha256_file", "TEMP_SUFFIX"]
+           "check_output_target", "read_input", "sha256_file", "TEMP_SUFFIX"]
 
 #: suffix of every temporary the writers leave while a file is being written
 TEMP_SUFFIX = ".part"
@@ -51,6 +51,44 @@ def check_output_target(path: str | Path) -> Path:
             raise OutputError(f"{path}: is a {kind}; outputs go only to regular files or new "
                               "names")
     return path
+
+
+def read_input(path: str | Path, *, limit: int, what: str,
+               error: type[SubstrateError] = SubstrateError,
+               head: int | None = None) -> tuple[bytes, int]:
+    """(the bytes of ``path``, its size): the whole file, or its first ``head`` bytes.
+
+    Only a regular file of at most ``limit`` bytes is read: a folder, device, FIFO or socket
+    is refused before it is opened (and the open does not block, in case one replaced the
+    file in between), so ``/dev/zero`` or a FIFO never hangs the reader. Every refusal is
+    one ``error`` naming the place, the ``what`` and the reason.
+    """
+    path = Path(path)
+
+    def refuse(reason: str) -> SubstrateError:
+        return error(f"{path}: cannot read {what} ({reason})")
+
+    try:
+        st = os.stat(path)
+    except OSError as e:
+        raise refuse(_reason(e)) from None
+    for test, kind in _KINDS:
+        if test(st.st_mode):
+            raise refuse(f"a {kind}, not a regular file")
+    if st.st_size > limit:
+        raise error(f"{path}: {st.st_size:,} bytes is too large for a {what} (the cap for "
+                    f"{what}s is {limit:,} bytes, {limit / 1024**3:.3g} GiB)")
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as e:
+        raise refuse(_reason(e)) from None
+    with os.fdopen(fd, "rb", closefd=True) as fh:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise refuse("not a regular file")
+        try:
+            return fh.read(limit + 1 if head is None else head), st.st_size
+        except OSError as e:
+            raise refuse(_reason(e)) from None
 
 
 @contextlib.contextmanager

@@ -10,16 +10,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
 import re
-import stat
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 from ..errors import DesignError
-from ..io import atomic_write_text
+from ..io import atomic_write_text, read_input
 from .constants import TOL
 from .geometry import Cap
 from .lattice import Lattice, hex_lattice
@@ -440,29 +438,11 @@ def _to_toml(d: dict[str, Any]) -> str:
 MAX_DESIGN_FILE_BYTES = 1 << 20
 
 
-def read_small_file(path: Path, limit: int, what: str) -> bytes:
-    """The bytes of a regular file of at most ``limit`` bytes, read without blocking on a FIFO
-    or device; :class:`DesignError` naming the place and the reason otherwise."""
-    try:
-        st = os.stat(path)
-    except OSError as e:
-        raise DesignError(f"{path}: cannot read {what} ({e.strerror})") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise DesignError(f"{path}: is not a regular file; a {what} must be one")
-    if st.st_size > limit:
-        raise DesignError(f"{path}: {st.st_size:,} bytes is too large for a {what} "
-                          f"(at most {limit:,})")
-    try:
-        with open(path, "rb") as fh:
-            return fh.read(limit + 1)
-    except OSError as e:
-        raise DesignError(f"{path}: cannot read {what} ({e.strerror})") from None
-
-
 def load_design(path: str | Path) -> Design:
     """Read a design file (TOML or JSON); a build's ``manifest.json`` is accepted too."""
     path = Path(path)
-    raw = read_small_file(path, MAX_DESIGN_FILE_BYTES, "design file")
+    raw, _ = read_input(path, limit=MAX_DESIGN_FILE_BYTES, what="design file",
+                        error=DesignError)
     if path.suffix.lower() == ".json":
         try:
             data = json.loads(raw.decode("utf-8"))

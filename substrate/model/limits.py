@@ -38,7 +38,10 @@ MAX_DESIGN_DIMPLES = 10_000_000
 def show(v: object, width: int = 40) -> str:
     """``repr(v)``, cut to ``width`` characters: a message stays one short line."""
     r = repr(v)
-    return r if len(r) <= width else f"{r[: width - 3]}..."
+    if len(r) <= width:
+        return r
+    quote = r[0] if r[:1] in "'\"" else ""  # a cut string still reads as one
+    return f"{r[: width - 3 - len(quote)]}...{quote}"
 
 
 def check_number(name: str, v: Any, *, allow_zero: bool = False) -> float:

@@ -4,8 +4,6 @@ under a size cap)."""
 
 from __future__ import annotations
 
-import os
-import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -13,6 +11,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from ...errors import ScanCorrupt, ScanError
+from ...io import read_input
 
 __all__ = [
     "MAX_LINE_POINTS",
@@ -26,7 +25,6 @@ __all__ = [
     "finish_map",
     "read_bytes",
     "read_head",
-    "short",
 ]
 
 #: largest scan file read (bytes): 2 GiB, a 10,000 x 10,000 map in doubles with room to spare
@@ -40,63 +38,15 @@ MAX_SPAN_MM = 1000.0
 #: bytes of a file every reader may look at to tell its format
 HEAD_BYTES = 1 << 16
 
-_KINDS = ((stat.S_ISDIR, "folder"), (stat.S_ISCHR, "character device"),
-          (stat.S_ISBLK, "block device"), (stat.S_ISFIFO, "FIFO"), (stat.S_ISSOCK, "socket"))
-
-
-def short(v: Any, n: int = 60) -> str:
-    """``repr(v)`` cut to ``n`` characters, for one-line messages."""
-    s = repr(v)
-    if len(s) <= n:
-        return s
-    return s[: n - 4] + "..." + (s[0] if s[:1] in "'\"" else "")
-
-
-def _open_regular(path: Path) -> tuple[int, int]:
-    """(file descriptor, size) of ``path`` opened for reading, once it is known to be a
-    regular file under the size cap. A FIFO or device is refused before it is opened (and
-    opened non-blocking, in case one replaced the file in between)."""
-    try:
-        st = os.stat(path)
-    except OSError as e:
-        raise ScanError(f"{path}: cannot read scan ({e.strerror or type(e).__name__})") from None
-    for test, kind in _KINDS:
-        if test(st.st_mode):
-            raise ScanError(f"{path}: cannot read scan (a {kind}, not a regular file)")
-    if st.st_size > MAX_SCAN_BYTES:
-        raise ScanError(
-            f"{path}: cannot read scan ({st.st_size / 1e9:.2f} GB is over the "
-            f"{MAX_SCAN_BYTES / 1024**3:g} GiB cap for scan files)"
-        )
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    except OSError as e:
-        raise ScanError(f"{path}: cannot read scan ({e.strerror or type(e).__name__})") from None
-    if not stat.S_ISREG(os.fstat(fd).st_mode):
-        os.close(fd)
-        raise ScanError(f"{path}: cannot read scan (not a regular file)")
-    return fd, st.st_size
-
 
 def read_head(path: Path, n: int = HEAD_BYTES) -> tuple[bytes, int]:
     """(the first ``n`` bytes, the file's size), refusing what :func:`read_bytes` refuses."""
-    fd, size = _open_regular(path)
-    try:
-        return os.read(fd, n), size
-    except OSError as e:
-        raise ScanError(f"{path}: cannot read scan ({e.strerror or type(e).__name__})") from None
-    finally:
-        os.close(fd)
+    return read_input(path, limit=MAX_SCAN_BYTES, what="scan file", error=ScanError, head=n)
 
 
 def read_bytes(path: Path) -> bytes:
     """The whole file: a regular file under :data:`MAX_SCAN_BYTES` only."""
-    fd, size = _open_regular(path)
-    try:
-        with os.fdopen(fd, "rb", closefd=True) as fh:
-            return fh.read(MAX_SCAN_BYTES + 1)
-    except OSError as e:
-        raise ScanError(f"{path}: cannot read scan ({e.strerror or type(e).__name__})") from None
+    return read_input(path, limit=MAX_SCAN_BYTES, what="scan file", error=ScanError)[0]
 
 
 @dataclass(eq=False)

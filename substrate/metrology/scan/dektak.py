@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from ...errors import ScanCorrupt
-from .base import HEAD_BYTES, Scan, read_bytes, short
+from ...model.limits import show
+from .base import HEAD_BYTES, Scan, read_bytes
 from .surfacetopography import tip_radius_um, topography
 from .units import parse_unit, unit_factor_mm
 
@@ -46,7 +47,7 @@ def read(path: Path, raw: bytes, **_: Any) -> Scan:
     if not raw.endswith((b"\n", b"\r")):
         tail = raw.rstrip().rsplit(b"\n", 1)[-1].decode("latin-1").strip()
         raise ScanCorrupt(
-            f"{path}: the last line {short(tail, 40)} is incomplete: the file is truncated"
+            f"{path}: the last line {show(tail, 40)} is incomplete: the file is truncated"
         )
     _, t = topography(path, raw, format_known=True)
     if t.dim != 1:

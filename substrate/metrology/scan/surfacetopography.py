@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from ...errors import ScanCorrupt, ScanNotRecognised
-from .base import AreaMap, Scan, short
+from ...model.limits import show
+from .base import AreaMap, Scan
 from .units import unit_factor_mm
 
 __all__ = ["format", "matches", "read", "tip_radius_um", "topography"]
@@ -86,7 +87,7 @@ def _check_zip(path: Path) -> None:
         raise ScanCorrupt(f"{path}: the ZIP container is truncated or damaged ({msg})") from None
     if bad is not None:
         raise ScanCorrupt(
-            f"{path}: member {short(bad, 40)} of the ZIP container is damaged (CRC mismatch)"
+            f"{path}: member {show(bad, 40)} of the ZIP container is damaged (CRC mismatch)"
         )
 
 

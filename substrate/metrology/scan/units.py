@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ...errors import ScanCorrupt
-from .base import short
+from ...model.limits import show
 
 __all__ = ["parse_unit", "unit_factor_mm"]
 
@@ -71,6 +71,6 @@ def unit_factor_mm(unit: str) -> float:
     key = parse_unit(unit)
     if key is None:
         raise ScanCorrupt(
-            f"unit={short(unit, 30)} must be a length unit ({', '.join(sorted(_UNIT_MM))})"
+            f"unit={show(unit, 30)} must be a length unit ({', '.join(sorted(_UNIT_MM))})"
         )
     return _UNIT_MM[key]
