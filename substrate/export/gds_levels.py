@@ -208,9 +208,8 @@ def write_grayscale_gds(design: Design, path: str | Path, *, polarity: str = "ma
     cap_cell = _cap_cell(lib, radii, level_map)
     marks, n_marks, mark_level = _marks_cell(lib, design, pol, levels, level_map, features)
     top = lib.new_cell("TOP")
-    c = design.lattice.centers.copy()
-    if pol == "master":
-        c[:, 0] = design.size_mm[0] - c[:, 0]  # type: ignore[index]
+    lat = design.lattice
+    c = (lat.mirrored_x(design.size_mm[0]) if pol == "master" else lat).centers
     arrays = on_grid(lattice_arrays(c, design.pitch_mm, design.lattice_angle_deg))
     for origin, cols, rows, spacing in arrays:
         top.add(gdstk.Reference(cap_cell, origin, columns=cols, rows=rows, spacing=spacing))

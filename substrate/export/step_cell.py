@@ -37,9 +37,7 @@ __all__ = ["write_cell_step", "write_instanced_step", "write_lattice_table", "ma
 
 def master_sites(design: Design) -> np.ndarray:
     """The lattice sites in the master's file frame (mirrored, x = W - x)."""
-    c = design.lattice.centers.copy()
-    c[:, 0] = design.size_mm[0] - c[:, 0]  # type: ignore[index]
-    return c
+    return design.lattice.mirrored_x(design.size_mm[0]).centers  # type: ignore[index]
 
 
 def _cap_solid(W: _Writer, design: Design, ax) -> int:
