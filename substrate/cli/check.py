@@ -14,10 +14,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..errors import OptionError
+from ..errors import OptionError, OutputError
 from ..io import check_output_target
 from ..metrology.check import CheckOptions, CheckResult
 from ..metrology.check.params import DEFAULTS
+from ..metrology.check.run import check_files, write_csv, write_reports
 from ..model.design import Design, Tolerances, load_design
 from .common import EXIT_FAIL, EXIT_INCONCLUSIVE, EXIT_INVALID, EXIT_OK, manifest_path, progress
 
@@ -110,8 +111,6 @@ def _outputs(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..metrology.check.run import check_files
-
     design = load_design(manifest_path(args.design))
     tol = _tolerances(design, args)
     opts = _options(args)
@@ -142,9 +141,6 @@ def run(args: argparse.Namespace) -> int:
 def _write_outputs(args: argparse.Namespace, results: list[CheckResult], code: int) -> int:
     """The report and CSV asked for; a failure to write them is one line and exit 2 (the
     verdict has been printed)."""
-    from ..errors import OutputError
-    from ..metrology.check.run import write_csv, write_reports
-
     try:
         if args.report:
             write_reports(results, args.report)

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ..errors import DesignError, OptionError
 from ..model.design import DEFAULT_PRESET, PRESETS, Design, load_design, parse_wxh, preset
 
 #: 0 success, 1 a check found the part out of tolerance, 2 invalid input or design,
@@ -78,8 +79,6 @@ _DESIGN_FLAGS = {"size": "size_mm", "pitch": "pitch_mm", "margin": "margin_mm", 
 
 def design_from_args(args: argparse.Namespace) -> Design:
     """The design a command works on: the file or preset, with the flags applied."""
-    from ..errors import DesignError
-
     design_file = getattr(args, "design_file", None)
     if design_file and args.preset:
         raise DesignError("give a DESIGN_FILE or --preset, not both")
@@ -149,8 +148,6 @@ _REFLECTANCE_DEFAULTS = {"halftone": "hex27", "echo_iterations": 4, "dpi": 1200,
 
 def reflectance_options(args: argparse.Namespace):
     """The :class:`substrate.reflectance.ReflectanceOptions` of the flags, or None."""
-    from ..errors import OptionError
-
     if getattr(args, "reflectance", None) is None:
         given = [k for k, v in _REFLECTANCE_DEFAULTS.items() if getattr(args, k, v) != v]
         if given:
