@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ReflectanceCorrupt, ReflectanceError
+from ..io import read_input
 from .function import LUMA, ReflectanceMap, basis
 
 __all__ = ["read_lp", "fit_lp", "fit_biquadratic", "MIN_IMAGES"]
@@ -34,9 +35,7 @@ _MAX_LP_BYTES = 1 << 20
 def read_lp(path: str | Path) -> list[tuple[Path, np.ndarray]]:
     """``(image path, unit light vector)`` per line of an ``.lp`` file (module doc)."""
     path = Path(path)
-    raw = path.read_bytes()[:_MAX_LP_BYTES + 1]
-    if len(raw) > _MAX_LP_BYTES:
-        raise ReflectanceCorrupt(f"{path}: more than {_MAX_LP_BYTES} bytes: not an .lp file")
+    raw, _ = read_input(path, limit=_MAX_LP_BYTES, what=".lp file", error=ReflectanceCorrupt)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:

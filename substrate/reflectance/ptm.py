@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ReflectanceCorrupt
-from ..io import atomic_write_bytes
+from ..io import atomic_write_bytes, read_input
 from .function import LUMA, ReflectanceMap
 
 __all__ = ["PTM_FORMATS", "Ptm", "read_ptm", "write_ptm", "quantize", "MAGIC"]
@@ -50,6 +50,8 @@ _HEADER_MAX_LINES = 16
 #: largest image side and pixel count read
 MAX_SIDE = 65536
 MAX_PIXELS = 1 << 28
+#: the largest PTM those bounds allow: header, six coefficient bytes per pixel and channel
+MAX_FILE_BYTES = _HEADER_MAX_BYTES + 18 * MAX_PIXELS
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,7 +189,8 @@ def decode_ptm(raw: bytes, path: str | Path = "<bytes>") -> Ptm:
 
 def read_ptm(path: str | Path) -> Ptm:
     """Read a PTM 1.2 file (LUM, LRGB or RGB); see the module doc for the layout."""
-    return decode_ptm(Path(path).read_bytes(), path)
+    raw, _ = read_input(path, limit=MAX_FILE_BYTES, what="PTM file", error=ReflectanceCorrupt)
+    return decode_ptm(raw, path)
 
 
 def _scale_text(s: float) -> str:
