@@ -22,6 +22,7 @@ Run from the repository root::
     .venv/bin/python bench/bench_verdicts.py --quick              # 24 scans
     .venv/bin/python bench/bench_verdicts.py --tree /work/wt-h18  # judge another worktree
     .venv/bin/python bench/bench_verdicts.py --json out.json --keep DIR
+    .venv/bin/python bench/bench_verdicts.py --map-polarity master   # maps of masters' caps
 """
 
 from __future__ import annotations
@@ -110,16 +111,21 @@ def run(args) -> int:
     extra = ["--lateral-u-pct", f"{args.lateral_u_pct:g}"] if args.lateral_u_pct else []
     t0 = time.time()
     for name, dk, kind, bad, seed in plan(n, args.seed):
+        if args.only and not any(o in name for o in args.only):
+            continue
         rng = np.random.default_rng(seed)
         f = facts[dk]
-        make = cs.random_line if kind == "line" else cs.random_map
-        case = make(rng, f, name, bad).write(work)
+        if kind == "line":
+            case = cs.random_line(rng, f, name, bad).write(work)
+        else:
+            case = cs.random_map(rng, f, name, bad, polarity=args.map_polarity).write(work)
         code, res, text = sc.run_check(case, dfiles[dk], *extra, pythonpath=tree)
         right, why = sc.judge(case, code, res)
         verdict = res.get("verdict") if res else "-"
         bowed = case.part.form.pv_um >= 1.0
+        lat = case.setup.lateral_err / cs.LATERAL_SIGMA  # the scale error's draw, in sigmas
         for q, ok, z in coverage(case, res, f) if res else []:
-            cov.append((q, ok, bowed, z))
+            cov.append((q, ok, bowed, z, kind, lat, name))
         rows.append(dict(case=name, design=dk, truth=case.truth, verdict=verdict, exit=code,
                          right=right, why=why, tags=list(case.tags), bowed=bowed,
                          error=None if res else text.strip().splitlines()[-1:]))
@@ -128,7 +134,8 @@ def run(args) -> int:
     report(rows, cov, tree, time.time() - t0)
     if args.json:
         Path(args.json).write_text(json.dumps({"tree": tree, "rows": rows, "coverage": [
-            dict(quantity=q, held=ok, bowed=b, err_over_U=z) for q, ok, b, z in cov]},
+            dict(quantity=q, held=ok, bowed=b, err_over_U=z, kind=k, lateral_sigmas=lat,
+                 case=c) for q, ok, b, z, k, lat, c in cov]},
             indent=1, default=str))
     return 0
 
@@ -164,6 +171,19 @@ def report(rows, cov, tree, secs):
         pct = lambda s: f"{100 * sum(c[1] for c in s) / len(s):.1f}" if s else "-"  # noqa: E731
         print(f"| {q} | {sum(c[1] for c in a)} / {len(a)} | {pct(a)} | "
               f"{sum(c[1] for c in b)} / {len(b)} | {pct(b)} | {zmax:.1f} |")
+    # the dimples of one scan share its scale error: a scan drawn beyond 2 sigma takes all of
+    # them outside a k = 2 interval together, so a few scans swing the fraction
+    print("\n| quantity | lines | maps | scans drawn within 2 sigma of scale | beyond | "
+          "scans beyond |")
+    print("|---|---|---|---|---|---|")
+    frac = lambda s: f"{sum(c[1] for c in s)}/{len(s)}" if s else "-"  # noqa: E731
+    for q in ("sag", "radius", "position"):
+        a = [c for c in cov if c[0] == q]
+        out = sorted({c[6] for c in a if abs(c[5]) > 2})
+        print(f"| {q} | {frac([c for c in a if c[4] == 'line'])} | "
+              f"{frac([c for c in a if c[4] == 'map'])} | "
+              f"{frac([c for c in a if abs(c[5]) <= 2])} | "
+              f"{frac([c for c in a if abs(c[5]) > 2])} | {len(out)} |")
 
 
 def main() -> int:
@@ -176,6 +196,11 @@ def main() -> int:
                    help="passed to the check: the scans' lateral scale error is drawn with "
                    "this standard deviation (default %(default)g %%; 0: the checker's own "
                    "default)")
+    p.add_argument("--map-polarity", default="substrate", choices=["substrate", "master"],
+                   help="the maps' part: a substrate's dimples or a master's caps (lines are "
+                   "of substrates)")
+    p.add_argument("--only", nargs="+", help="run only the cases whose name contains one "
+                   "of these (the plan, and so every case's scan, stays the same)")
     p.add_argument("--json", help="write the rows and coverage records here")
     p.add_argument("--keep", help="write the scans into this folder (kept)")
     return run(p.parse_args())

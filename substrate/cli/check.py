@@ -18,7 +18,7 @@ from ..errors import OptionError, OutputError
 from ..metrology.check import CheckOptions, CheckResult
 from ..metrology.check.params import DEFAULTS
 from ..metrology.check.result import overall_exit, overall_verdict
-from ..metrology.check.run import check_files, write_csv, write_reports
+from ..metrology.check.run import check_files, report_paths, write_csv, write_reports
 from ..model.design import Design, Tolerances, load_design
 from ..model.panel import choose_part
 from .common import (
@@ -115,7 +115,11 @@ def _options(args: argparse.Namespace) -> CheckOptions:
 
 def _outputs(args: argparse.Namespace) -> None:
     """Refuse output places before any work (:func:`.common.check_outputs`)."""
-    check_outputs(args.scan, {"report": args.report, "csv": args.csv})
+    outs = {"report": args.report, "csv": args.csv}
+    if args.report is not None:  # one report per result: at most one per scan
+        outs.update({f"report (its file {k})": q for k, q in
+                     enumerate(report_paths(args.report, len(args.scan))[1:], start=2)})
+    check_outputs(args.scan, outs)
     if args.line is not None and len(args.line) != len(args.scan):
         raise OptionError(f"--line is given {len(args.line)} times for {len(args.scan)} "
                           "scans: once per SCAN, in order")

@@ -104,3 +104,31 @@ def test_a_round_plate_edge_and_a_keep_out(kit):
     assert len([x for x in r.dimples if x.quantities]) >= 20
     hole = [x for x in r.dimples if math.hypot(x.x_mm - 20, x.y_mm - 20) < 3.0]
     assert not hole
+
+
+def test_a_masters_file_frame_map_is_drawn_in_part_coordinates(kit):
+    """A map taken in a master's mirrored file frame (``map_frame="master"``: part x = W - x)
+    is the same part as its part-frame twin: the same dimples, and the report's levelled map
+    and plate-form map drawn in part coordinates, not left running backwards under
+    part-coordinate axes. The plate carries a twist (x y, 4 um PV), whose picture changes
+    sign when mirrored, so a map left unmirrored shows."""
+    d = preset("1.0mm")
+    x0, y0, n = 21.4, 21.4, 498  # whole coarse blocks (3 px) from either end
+    m, _ = _map(kit, d, x0, y0)
+    z = m.z_um[:n, :n].copy()
+    xs = (np.arange(n) * PX - n * PX / 2) / (n * PX / 2)
+    z += 2.0 * xs[:, None] * xs[None, :]  # a twist: mirrored in x, it changes sign
+    part = check_map(AreaMap(z, PX, PX, "part", "generated", x0, y0), d)
+    W = float(d.size_mm[0])
+    xm = W - x0 - (n - 1) * PX  # the mirrored file's first column is the part's last
+    mast = check_map(AreaMap(z[::-1].copy(), PX, PX, "master", "generated", xm, y0), d,
+                     map_frame="master")
+    assert part.verdict == mast.verdict
+    got = sorted((round(q.x_mm, 3), round(q.y_mm, 3)) for q in mast.dimples)
+    assert got == sorted((round(q.x_mm, 3), round(q.y_mm, 3)) for q in part.dimples)
+    assert mast._overview[1] == pytest.approx(part._overview[1], abs=1e-9)
+    np.testing.assert_allclose(mast._overview[0], part._overview[0], atol=1e-6,
+                               equal_nan=True)
+    fm, fp = mast._form_map, part._form_map
+    assert np.nanmax(np.abs(fp)) > 1.5  # the twist is there to be seen
+    np.testing.assert_allclose(fm, fp, atol=0.02 * np.nanmax(np.abs(fp)))

@@ -61,3 +61,18 @@ def test_every_result_gets_its_report_and_partial_rows_say_so(kit, design_file, 
     assert len(part) == 1 and part[0]["verdict"] == "partial"
     judged = [r for r in rows if r["partial"] == "0"]
     assert len(judged) == 2 and all(r["verdict"] == "pass" for r in judged)
+
+
+def test_the_second_report_is_guarded_like_the_first(kit, design_file, tmp_path, capsys):
+    """Two scans give two reports, ``r.png`` and ``r-2.png``: a scan named ``r-2.png`` (or
+    the CSV) in that place was overwritten after the check, as ``--report`` itself is
+    refused before any work when it names a scan."""
+    x, z, _ = kit.synth(n=3)
+    a = kit.write_kla(tmp_path / "a.txt", x, z)
+    b = kit.write_kla(tmp_path / "r-2.png", x, z)  # a scan, whatever its name
+    kept = b.read_bytes()
+    code = main(["check", str(a), str(b), "--design", str(design_file), "--report",
+                 str(tmp_path / "r.png")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "r-2.png is one of the scans" in err
+    assert b.read_bytes() == kept and not (tmp_path / "r.png").exists()

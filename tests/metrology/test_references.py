@@ -116,3 +116,37 @@ def test_a_map_smaller_than_a_dimple_ends_in_one_line(tmp_path, capsys):
     assert code == 2 and json.loads(cap.out)["verdict"] == "none"
     assert cap.err.count("\n") == 1 and "no whole dimple" in cap.err
     assert grown < 200e6
+
+
+@pytest.mark.parametrize("px_mm, code", [(0.15, 2), (0.05, 0)])
+def test_a_map_too_coarse_for_a_dimple_is_refused_not_undecided(tmp_path, capsys, px_mm, code):
+    """A coarse overview (frt-2.frt of SurfaceTopography's examples: 0.2 mm pixels) against
+    the 1.0 mm design came back inconclusive, as if a finer map would settle a part it never
+    imaged. A pixel over a fifth of the rim radius (under ten pixels across a dimple) is
+    refused in one line, exit 2, as a line's step is; a map of the same caps at 50 um is
+    judged. The caps are drawn here from R = (d/2)/sin 35 deg on the lattice's pitch."""
+    import SurfaceTopography as st
+
+    R = 0.5 / math.sin(math.radians(35))
+    pitch, a = 1.05, 0.5
+    n = int(round(6.3 / px_mm))
+    xs = (np.arange(n) + 0.5) * px_mm
+    X, Y = np.meshgrid(xs, xs, indexing="ij")
+    z = np.zeros_like(X)
+    for i in range(-1, 8):
+        for j in range(-1, 9):
+            cx, cy = i * pitch + (j % 2) * pitch / 2, j * pitch * math.sqrt(3) / 2
+            r2 = (X - cx) ** 2 + (Y - cy) ** 2
+            cap = np.sqrt(np.clip(R * R - r2, 0, None)) - math.sqrt(R * R - a * a)
+            z = np.where(r2 < a * a, -cap, z)
+    d = preset("1.0mm")
+    dp = d.save(tmp_path / "d.toml")
+    p = tmp_path / "overview.x3p"
+    st.Topography(z * 1e-3, (n * px_mm * 1e-3, n * px_mm * 1e-3), unit="m").to_x3p(str(p))
+    got = main(["check", str(p), "--design", str(dp), "--origin", "0", "0"])
+    err = capsys.readouterr().err
+    if code == 2:
+        assert got == 2 and err.count("\n") == 1, err
+        assert "150 um is too coarse" in err and "1 mm across" in err
+    else:
+        assert got != 2 and "too coarse" not in err, err

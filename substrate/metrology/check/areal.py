@@ -81,6 +81,14 @@ class _Frame:
             xy[..., 0] = self.W - xy[..., 0]
         return xy + self.shift
 
+    def in_part(self, img: np.ndarray) -> np.ndarray:
+        """An image over the map's grid (x by y) turned so part x and y increase along its
+        axes, as a figure drawn in part coordinates needs (a master's file frame runs x
+        backwards)."""
+        if (self.dx < 0) != self.mirror:
+            img = img[::-1]
+        return img[:, ::-1] if self.dy < 0 else img
+
     def to_map(self, xy: np.ndarray) -> np.ndarray:
         xy = np.array(xy, float) - self.shift
         if self.mirror:
@@ -449,6 +457,13 @@ def check_map(
     cap = design.cap
     a = cap.rim_radius_mm
     lat = opts.lateral_u_pct / 100
+    px = max(abs(m.dx_mm), abs(m.dy_mm))
+    if px > a / 5:  # as a line's step: ten samples across a dimple at the least
+        from ...errors import ScanError
+
+        raise ScanError(f"{m.source}: its pixel of {px * 1e3:.4g} um is too coarse to resolve "
+                        f"a dimple {2 * a:g} mm across (at most {a / 5 * 1e3:.4g} um: ten "
+                        "pixels across it)")
     fr = _Frame(m, design, origin, map_frame)
     say = progress if (progress and m.points > 4_000_000) else (lambda s: None)
     say(f"{m.source}: {m.shape[0]} x {m.shape[1]} map: coarse view")
@@ -471,7 +486,7 @@ def check_map(
     reg.pop("_transform", None)
     out = _areal_result(m, design, tol, opts, dimples, partial, skipped, reg, pol, pol_src,
                         (plane, sig, n_land, u_b, u_m), zl, XY, fr, b)
-    _land_result(out, land, design, form, XY)
+    _land_result(out, land, design, form, XY, fr)
     doubt = agreement(marks, reg, tol.pitch_um)
     if doubt:
         out.reasons.append(doubt)
@@ -490,7 +505,7 @@ def check_map(
 
 
 def _land_result(out: CheckResult, land: dict[str, Any], design: Design, form: PlateForm,
-                 XY: np.ndarray) -> None:
+                 XY: np.ndarray, fr: _Frame) -> None:
     """The plate's form and the land (its annuli about the dimples) against the order's land
     flatness, into the result."""
     found = dedupe(land["defects"])
@@ -506,7 +521,7 @@ def _land_result(out: CheckResult, land: dict[str, Any], design: Design, form: P
     lin = np.column_stack([np.ones(grid.size), XY[0].ravel(), XY[1].ravel()])
     cc, *_ = np.linalg.lstsq(lin, grid.ravel(), rcond=None)
     step = max(1, int(math.ceil(max(grid.shape) / 200)))
-    out._form_map = ((grid - (lin @ cc).reshape(grid.shape))[::step, ::step] * 1e3)
+    out._form_map = fr.in_part((grid - (lin @ cc).reshape(grid.shape))[::step, ::step] * 1e3)
     if out.verdict != "none":
         out.verdict = worst([out.verdict, verdict])
 
@@ -551,7 +566,7 @@ def _areal_result(m: AreaMap, design: Design, tol: Tolerances, opts: CheckOption
         polarity=pol, polarity_source=pol_src, tolerances=tol, design=design,
         reasons=reasons, notes=[], skipped=skipped, kind="areal", partial=partial,
         uncertainty={"k": K, "lateral_u_pct": opts.lateral_u_pct, "z_u_pct": opts.z_u_pct},
-        _overview=(-zl[::step, ::step] * 1e3 * 1.0,
+        _overview=(fr.in_part(-zl[::step, ::step] * 1e3),
                    (float(ext[:, 0].min()), float(ext[:, 0].max()),
                     float(ext[:, 1].min()), float(ext[:, 1].max()))),
     )

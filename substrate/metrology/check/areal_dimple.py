@@ -58,13 +58,33 @@ class Features:
 
         cap = design.cap
         a, h = cap.rim_radius_mm, cap.sag_mm
-        self.lab, _ = ndimage.label(np.nan_to_num(zl, nan=0.0) < -FIT.detect_depth_frac * h)
-        self.b, self.fr = b, fr
+        lab, _ = ndimage.label(np.nan_to_num(zl, nan=0.0) < -FIT.detect_depth_frac * h)
         self.bx = abs(float(XY[0, 1, 0] - XY[0, 0, 0])) if zl.shape[0] > 1 else a
         self.by = abs(float(XY[1, 0, 1] - XY[1, 0, 0])) if zl.shape[1] > 1 else self.bx
+        self.lab = self._dimple_sized(lab, on_apex_run_width(cap.radius_mm, h) / 2)
+        self.b, self.fr = b, fr
         self.grow = (a - on_apex_run_width(cap.radius_mm, h) / 2 + FIT.land_guard_frac * a
                      + max(self.bx, self.by))
         self.cut = self._cut_centres(XY, on_apex_run_width(cap.radius_mm, h) / 2)
+
+    def _dimple_sized(self, lab: np.ndarray, r_deep: float) -> np.ndarray:
+        """The labels less the interior deep regions too small to be a dimple (under a tenth
+        of a cap's deep disc: debris on a master's land, a pit): those are the land's to
+        judge, not features whose surroundings are kept out of it. Regions at the map's
+        edge stay (a cut dimple shows any sliver of itself)."""
+        from scipy import ndimage
+
+        if not lab.any():
+            return lab
+        least = 0.1 * math.pi * r_deep * r_deep / (self.bx * self.by)
+        area = np.bincount(lab.ravel())
+        edge = np.unique(np.concatenate([lab[[0, -1], :].ravel(), lab[:, [0, -1]].ravel()]))
+        small = np.nonzero(area < least)[0]
+        small = small[(small > 0) & ~np.isin(small, edge)]
+        if small.size:
+            lab = np.where(np.isin(lab, small), 0, lab)
+            lab, _ = ndimage.label(lab > 0)
+        return lab
 
     def _cut_centres(self, XY: np.ndarray, r_deep: float) -> list[tuple[float, ...]]:
         """Centres (map mm) of the features cut by the map's edge: a circle through their
@@ -216,12 +236,14 @@ def _land_ref(zd: np.ndarray, xw: np.ndarray, yw: np.ndarray, cx: float, cy: flo
               sign: float, border: np.ndarray, feats: Any) -> dict[str, Any]:
     """The dimple's own reference plane through the land annulus (clear of its rim and of
     every neighbour's), the land's defects and spikes there, or why there is no reference."""
-    a, h = design.cap.rim_radius_mm, design.cap.sag_mm
+    a = design.cap.rim_radius_mm
     guard = FIT.land_guard_frac * a + 2 * px
     rho2 = (xw - cx) ** 2 + (yw - cy) ** 2
     with np.errstate(invalid="ignore"):
-        ann = np.isfinite(zd) & (rho2 >= (a + guard) ** 2) & (rho2 <= (a + reach) ** 2) & (
-            np.abs(zd) < FIT.detect_depth_frac * h)
+        # of any height or depth: the neighbours' rims and every dimple-sized feature are
+        # kept out below; what is left standing up or sunk into the land (debris, a pit) is
+        # the land's, and judged
+        ann = np.isfinite(zd) & (rho2 >= (a + guard) ** 2) & (rho2 <= (a + reach) ** 2)
     judged = np.ones(ann.shape, bool)  # the land judged: clear of a neighbour's rim zone
     zone = max(3 * px, FIT.land_guard_frac * a)  # (its centre is known to no better)
     for o in others:  # (x, y[, how far its centre may be off: a cut one's])

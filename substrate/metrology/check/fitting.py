@@ -350,7 +350,10 @@ def candidates(x: np.ndarray, r: np.ndarray, sag: float, run_width: float) -> li
             if w > FIT.max_run_frac * run_width
             else "dimple"
         )
-        out.append(Candidate(i0, i1, kind))
+        if kind == "spike":  # each spike alone: the land between them stays land
+            out += [Candidate(i0 + a, i0 + b, kind) for a, b in runs(below[i0 : i1 + 1])]
+        else:
+            out.append(Candidate(i0, i1, kind))
     return out
 
 

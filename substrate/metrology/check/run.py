@@ -20,7 +20,7 @@ from .line import judge_line, measure_line
 from .params import DEFAULTS, CheckOptions
 from .result import CheckResult
 
-__all__ = ["check_files", "write_csv", "write_reports"]
+__all__ = ["check_files", "report_paths", "write_csv", "write_reports"]
 
 
 def _guarded(what: str, fn: Callable[[], Any]) -> Any:
@@ -102,11 +102,14 @@ def write_reports(results: list[CheckResult], path: str | Path) -> list[Path]:
     the k-th (k >= 2) beside it as ``<stem>-<k><suffix>``. Returns the paths written."""
     from .report import write_report
 
+    return [write_report(r, q) for r, q in zip(results, report_paths(path, len(results)),
+                                                strict=True)]
+
+
+def report_paths(path: str | Path, n: int) -> list[Path]:
+    """Where the reports of ``n`` results go: ``path``, then ``<stem>-<k><suffix>``."""
     p = Path(path)
-    out = []
-    for k, r in enumerate(results, start=1):
-        out.append(write_report(r, p if k == 1 else p.with_name(f"{p.stem}-{k}{p.suffix}")))
-    return out
+    return [p if k == 1 else p.with_name(f"{p.stem}-{k}{p.suffix}") for k in range(1, n + 1)]
 
 
 #: CSV columns: per dimple, then per quantity its value, u, U and verdict

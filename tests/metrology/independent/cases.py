@@ -248,8 +248,10 @@ def random_line(rng, f: sc.Facts, name: str, bad: str | None) -> sc.Case:
     return case
 
 
-def random_map(rng, f: sc.Facts, name: str, bad: str | None) -> sc.Case:
-    """An optical areal map of a patch of a random plate and set-up."""
+def random_map(rng, f: sc.Facts, name: str, bad: str | None,
+               polarity: str = "substrate") -> sc.Case:
+    """An optical areal map of a patch of a random plate and set-up (of a substrate's
+    dimples, or of a master's caps standing up)."""
     box = map_box(f, cols=int(rng.integers(3, 5)), rows=int(rng.integers(3, 5)))
     shift = rng.uniform(-0.5, 0.5, 2) * f.pitch_mm
     box = (box[0] + shift[0], box[1] + shift[1], box[2] + shift[0], box[3] + shift[1])
@@ -258,10 +260,11 @@ def random_map(rng, f: sc.Facts, name: str, bad: str | None) -> sc.Case:
     pv = rng.uniform(1, 5) if rng.random() < 0.75 else 0.0
     form = _random_form(rng, pv, centre, half) if pv else ph.Form()
     rot = rng.uniform(-0.05, 0.05)
-    part = nominal(f, form=form, rotate_deg=rot, about=centre)
+    part = nominal(f, polarity, form=form, rotate_deg=rot, about=centre)
     named = at = None
     if bad == "shrink":
-        part = nominal(f, form=form, shrink_pct=rng.uniform(0.5, 1.0), about=centre)
+        part = nominal(f, polarity, form=form, shrink_pct=rng.uniform(0.5, 1.0),
+                       about=centre)
         box = (f.field_min[0] - 0.3, f.field_min[1] - 0.3, f.field_max[0] + 0.3,
                f.field_max[1] + 0.3)
         named = "pitch|position|scale"

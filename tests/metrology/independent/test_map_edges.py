@@ -49,11 +49,14 @@ def test_the_measured_edge_takes_in_the_unmeasured_band_along_it_only():
 def test_spikes_on_the_lead_in_land_are_not_a_dimple(design_file, tmp_path):
     """Good line 036 of ``bench_verdicts.py --n 60``: two single-point -50 um spikes 0.23 mm
     apart on the land before the first dimple were merged into one deep stretch, taken for a
-    dimple and failed as "not a circular cap" (a false fail)."""
+    dimple and failed as "not a circular cap" (a false fail); then, no longer a dimple, the
+    merged stretch kept the first dimple's left land out of its reference and the good line
+    was inconclusive. Each spike alone is dropped (within the bound) and the line passes."""
     f = sc.facts(sc.coupon("1.0mm"))
     case = cs.random_line(np.random.default_rng(491667735), f, "036-line-good", None)
     code, res, text = sc.run_check_here(case.write(tmp_path), design_file,
                                         "--lateral-u-pct", "0.01")
     assert res is not None, text[-400:]
-    assert res["verdict"] != "fail" and code != 1, res["reasons"]
+    assert res["verdict"] == "pass" and code == 0, res["reasons"]
     assert all(d["x_mm"] > 0.5 for d in res["dimples"]), [d["x_mm"] for d in res["dimples"]]
+    assert len(res["dimples"]) == 4
