@@ -65,6 +65,18 @@ def plan(n: int, seed: int):
     return out
 
 
+def strata(n: int, seed: int) -> list[float]:
+    """The n scans' lateral scale errors drawn stratified: one from each of n equally likely
+    slices of the same normal (sigma ``cs.LATERAL_SIGMA``), in random order. The dimples of
+    a scan share its scale error, so with independent draws a few scans decide the coverage
+    of the radius (seed 18's first 60 draws hold 8 beyond 2 sigma, where 2.7 are expected);
+    stratified, the sample holds the distribution's tails in their share."""
+    from scipy.stats import norm
+
+    order = np.random.default_rng([seed, 1]).permutation(n)
+    return [float(norm.ppf((k + 0.5) / n) * cs.LATERAL_SIGMA) for k in order]
+
+
 def _excluded(case) -> set[int]:
     """Caps carrying a defect: no defined truth for their sag, radius or form."""
     out = set()
@@ -110,15 +122,18 @@ def run(args) -> int:
     # the operator states the instruments' lateral calibration (what the scans were drawn with)
     extra = ["--lateral-u-pct", f"{args.lateral_u_pct:g}"] if args.lateral_u_pct else []
     t0 = time.time()
-    for name, dk, kind, bad, seed in plan(n, args.seed):
+    cases = plan(n, args.seed)
+    scale = strata(len(cases), args.seed) if args.stratified_scale else [None] * len(cases)
+    for (name, dk, kind, bad, seed), lat_err in zip(cases, scale, strict=True):
         if args.only and not any(o in name for o in args.only):
             continue
         rng = np.random.default_rng(seed)
         f = facts[dk]
         if kind == "line":
-            case = cs.random_line(rng, f, name, bad).write(work)
+            case = cs.random_line(rng, f, name, bad, lateral_err=lat_err).write(work)
         else:
-            case = cs.random_map(rng, f, name, bad, polarity=args.map_polarity).write(work)
+            case = cs.random_map(rng, f, name, bad, polarity=args.map_polarity,
+                                 lateral_err=lat_err).write(work)
         code, res, text = sc.run_check(case, dfiles[dk], *extra, pythonpath=tree)
         right, why = sc.judge(case, code, res)
         verdict = res.get("verdict") if res else "-"
@@ -199,6 +214,8 @@ def main() -> int:
     p.add_argument("--map-polarity", default="substrate", choices=["substrate", "master"],
                    help="the maps' part: a substrate's dimples or a master's caps (lines are "
                    "of substrates)")
+    p.add_argument("--stratified-scale", action="store_true",
+                   help="draw the scans' lateral scale errors stratified (see strata)")
     p.add_argument("--only", nargs="+", help="run only the cases whose name contains one "
                    "of these (the plan, and so every case's scan, stays the same)")
     p.add_argument("--json", help="write the rows and coverage records here")

@@ -38,7 +38,7 @@ from ...model.design import Design, Tolerances
 from ...model.polarity import Polarity
 from ..scan import AreaMap
 from .areal_dimple import Features, fit_dimple
-from .areal_fit import block_means, deep_regions, fit_rigid, robust_plane
+from .areal_fit import apply_rigid, block_means, deep_regions, fit_rigid, positions, robust_plane
 from .areal_marks import agreement, use_marks
 from .decision import K, measured, worst
 from .defects import Spikes, dedupe, spike_note
@@ -272,25 +272,23 @@ def _register(dimples: list[DimpleResult], centres: np.ndarray, u_c: np.ndarray,
     keep = np.ones(len(sites), bool)
     for _ in range(3):
         prm, cov = fit_rigid(sites[keep], centres[keep])
-        pred = _apply(prm, sites, sites[keep].mean(axis=0))
+        pred = apply_rigid(prm, sites, sites[keep].mean(axis=0))
         err = np.hypot(*(centres - pred).T)
         lim = max(4 * 1.4826 * float(np.median(err[keep])), 2 * tol.pitch_um * 1e-3, 1e-4)
         new = err <= lim
         if new.sum() < 3 or np.array_equal(new, keep):
             break
         keep = new
-    c0 = sites[keep].mean(axis=0)
-    pred = _apply(prm, sites, c0)
     cum = cumulative_limit_um(design)
     out["cumulative_pitch_um"] = cum
-    for i, d in enumerate(dimples):
-        dx, dy = (centres[i] - pred[i]) * 1e3
-        J = np.array([[1, 0, -(sites[i, 1] - c0[1])], [0, 1, sites[i, 0] - c0[0]]])
-        u_reg = np.sqrt(np.clip(np.diag(J @ cov @ J.T), 0, None)) * 1e3
-        u_lat = float(np.hypot(*(centres[i] - c0))) * lat * 1e3
-        ux, uy = math.hypot(u_c[i, 0] * 1e3, u_reg[0]), math.hypot(u_c[i, 1] * 1e3, u_reg[1])
-        q = measured(math.hypot(dx, dy), {"fit": math.hypot(ux, uy) / math.sqrt(2),
-                                          "lateral": u_lat}, None, cum)
+    got = positions(sites, centres, u_c, keep, lat, cum)
+    off = keep & np.array([q.verdict == "fail" for q, _ in got])
+    if off.any() and (keep & ~off).sum() >= 4:  # a dimple proven off its site is no
+        keep = keep & ~off                      # reference for the others' registration
+        got = positions(sites, centres, u_c, keep, lat, cum)
+    prm, cov = fit_rigid(sites[keep], centres[keep])
+    c0 = sites[keep].mean(axis=0)
+    for d, (q, (dx, dy)) in zip(dimples, got, strict=True):
         d.quantities["position_um"] = q
         d.position_um = q.value
         d.notes.append(f"centre {dx:+.2f}, {dy:+.2f} um from its lattice site")
@@ -327,10 +325,6 @@ def _neighbours(sites: np.ndarray, centres: np.ndarray, u_c: np.ndarray, p: floa
     return out
 
 
-def _apply(prm: np.ndarray, sites: np.ndarray, c0: np.ndarray) -> np.ndarray:
-    d = sites - c0
-    return sites + prm[:2] + prm[2] * np.column_stack([-d[:, 1], d[:, 0]])
-
 
 def _missing(dimples: list[DimpleResult], zl: np.ndarray, frac: np.ndarray, XY: np.ndarray,
              fr: _Frame, m: AreaMap, design: Design, reg: dict[str, Any]) -> None:
@@ -347,7 +341,7 @@ def _missing(dimples: list[DimpleResult], zl: np.ndarray, frac: np.ndarray, XY: 
                          axis=1)]
     if not len(sites):
         return
-    pred = _apply(prm, sites, c0)
+    pred = apply_rigid(prm, sites, c0)
     inside = np.all((pred >= lo) & (pred <= hi), axis=1)
     have = np.array([[d.x_mm, d.y_mm] for d in dimples]) if dimples else np.zeros((0, 2))
     step = abs(XY[0, 1, 0] - XY[0, 0, 0]) if zl.shape[0] > 1 else abs(fr.dx)

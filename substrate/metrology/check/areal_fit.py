@@ -9,15 +9,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .decision import K_PLANE, Measured, measured
 from .fitting import ar1_inflation, robust_sigma
 from .params import FIT
 
 __all__ = [
     "SphereFit",
+    "apply_rigid",
     "block_means",
     "deep_regions",
     "fit_rigid",
     "own_region",
+    "positions",
     "robust_plane",
     "sphere_fit",
 ]
@@ -221,3 +224,44 @@ def own_region(mask: np.ndarray, xw: np.ndarray, yw: np.ndarray, cx: float, cy: 
     sizes = np.bincount(lab[ii, jj], minlength=n + 1)
     near = np.unique(lab[ii[central], jj[central]])
     return lab == int(near[np.argmax(sizes[near])])
+
+
+#: most dimples a map's positions are judged one by one against the others' registration
+#: (beyond, one dimple moves a registration on all of them by under 1/200 of its offset)
+_LEAVE_ONE_OUT = 200
+
+
+def apply_rigid(prm: np.ndarray, sites: np.ndarray, c0: np.ndarray) -> np.ndarray:
+    """``sites`` moved by the small rotation and translation ``prm`` about ``c0``."""
+    d = sites - c0
+    return sites + prm[:2] + prm[2] * np.column_stack([-d[:, 1], d[:, 0]])
+
+
+def positions(sites: np.ndarray, centres: np.ndarray, u_c: np.ndarray, keep: np.ndarray,
+               lat: float, cum: float) -> list[tuple[Measured, tuple[float, float]]]:
+    """Each centre's distance from its site (um, with its U: the radius of its coverage
+    circle) and its (dx, dy), against the lattice registered on the ``keep`` dimples; while
+    one dimple still moves that registration, on the others alone: its own offset is then
+    neither absorbed by the fit nor counted in the scatter its uncertainty comes from."""
+    prm, cov = fit_rigid(sites[keep], centres[keep])
+    c0 = sites[keep].mean(axis=0)
+    alone = 4 <= keep.sum() <= _LEAVE_ONE_OUT
+    out = []
+    for i in range(len(sites)):
+        prm_i, cov_i, c_i = prm, cov, c0
+        if alone and keep[i]:
+            rest = keep.copy()
+            rest[i] = False
+            prm_i, cov_i = fit_rigid(sites[rest], centres[rest])
+            c_i = sites[rest].mean(axis=0)
+        dx, dy = (centres[i] - apply_rigid(prm_i, sites[i : i + 1], c_i)[0]) * 1e3
+        J = np.array([[1, 0, -(sites[i, 1] - c_i[1])], [0, 1, sites[i, 0] - c_i[0]]])
+        u_reg = np.sqrt(np.clip(np.diag(J @ cov_i @ J.T), 0, None)) * 1e3
+        u_lat = float(np.hypot(*(centres[i] - c0))) * lat * 1e3
+        ux, uy = math.hypot(u_c[i, 0] * 1e3, u_reg[0]), math.hypot(u_c[i, 1] * 1e3, u_reg[1])
+        b = {"fit": max(ux, uy), "lateral": u_lat}  # u: a coordinate's, the larger
+        out.append((measured(math.hypot(dx, dy), b, None, cum,
+                             U=K_PLANE * math.sqrt(sum(v * v for v in b.values()))),
+                    (float(dx), float(dy))))
+    return out
+

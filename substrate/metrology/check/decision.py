@@ -15,10 +15,17 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["K", "Measured", "combine", "decide", "measured", "worst"]
+__all__ = ["K", "K_PLANE", "Measured", "combine", "decide", "measured", "worst"]
 
 #: coverage factor of the expanded uncertainty U = k u (about 95 %)
 K = 2.0
+
+#: coverage factor of a point's place in the plane (a map's centre: two coordinates of
+#: standard uncertainty u each): the radius k u of the circle holding it with the coverage
+#: k = 2 gives one coordinate, 95.45 % (k^2 = chi-squared of 2 degrees of freedom). The
+#: distance of a centre from its site is the length of that 2-D error, which k = 2 covers
+#: only 86 % of the time when the true distance is small (e^-2 of it lies beyond 2 u).
+K_PLANE = math.sqrt(-2.0 * math.log(1.0 - math.erf(K / math.sqrt(2.0))))
 
 #: verdicts, best first
 VERDICTS = ("pass", "inconclusive", "fail")

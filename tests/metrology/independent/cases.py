@@ -217,8 +217,10 @@ LINE_DEFECTS = ["shallow", "deep", "radius", "bump", "pit", "scratch", "shrink"]
 MAP_DEFECTS = [*LINE_DEFECTS, "astigmatic", "displaced", "land-bump", "land-debris"]
 
 
-def random_line(rng, f: sc.Facts, name: str, bad: str | None) -> sc.Case:
-    """A stylus line along a lattice row of a random plate and set-up."""
+def random_line(rng, f: sc.Facts, name: str, bad: str | None,
+                lateral_err: float | None = None) -> sc.Case:
+    """A stylus line along a lattice row of a random plate and set-up (``lateral_err``: the
+    instrument's scale error in place of the one drawn, the draws staying the same)."""
     rows = len(np.unique(np.round(f.sites[:, 1], 6)))
     row = int(rng.integers(-(rows // 2) + 1, rows // 2))
     n = int(rng.choice([3, 4, 5, 0]))  # 0: the whole row
@@ -239,6 +241,8 @@ def random_line(rng, f: sc.Facts, name: str, bad: str | None) -> sc.Case:
               noise_um=rng.uniform(0.003, 0.03), spikes=int(rng.integers(0, 6)),
               spike_um=rng.uniform(10, 60), drift_um_per_mm=rng.uniform(-0.3, 0.3),
               lateral_err=rng.normal(0, LATERAL_SIGMA), seed=int(rng.integers(1 << 30)))
+    if lateral_err is not None:
+        kw["lateral_err"] = lateral_err
     fmt = "dektak" if rng.random() < 0.7 else "text"
     case = sc.line_case(name, "fail" if bad else "pass", part, f, f"{name}.csv", row=row,
                         n=n or None, step_um=float(rng.choice([0.5, 1.0])), fmt=fmt, **kw)
@@ -249,9 +253,9 @@ def random_line(rng, f: sc.Facts, name: str, bad: str | None) -> sc.Case:
 
 
 def random_map(rng, f: sc.Facts, name: str, bad: str | None,
-               polarity: str = "substrate") -> sc.Case:
+               polarity: str = "substrate", lateral_err: float | None = None) -> sc.Case:
     """An optical areal map of a patch of a random plate and set-up (of a substrate's
-    dimples, or of a master's caps standing up)."""
+    dimples, or of a master's caps standing up; ``lateral_err`` as for a line)."""
     box = map_box(f, cols=int(rng.integers(3, 5)), rows=int(rng.integers(3, 5)))
     shift = rng.uniform(-0.5, 0.5, 2) * f.pitch_mm
     box = (box[0] + shift[0], box[1] + shift[1], box[2] + shift[0], box[3] + shift[1])
@@ -283,6 +287,8 @@ def random_map(rng, f: sc.Facts, name: str, bad: str | None,
               noise_um=rng.uniform(0.002, 0.02), spikes=int(rng.integers(0, 40)),
               spike_um=rng.uniform(5, 40), lateral_err=rng.normal(0, LATERAL_SIGMA),
               seed=int(rng.integers(1 << 30)))
+    if lateral_err is not None:
+        kw["lateral_err"] = lateral_err
     acc = float(rng.uniform(20, 32))
     fmt = "x3p" if rng.random() < 0.8 else "gwyddion"
     case = sc.map_case(name, "fail" if bad else "pass", part, f,
