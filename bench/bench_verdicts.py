@@ -22,7 +22,7 @@ Run from the repository root::
     .venv/bin/python bench/bench_verdicts.py --quick              # 24 scans
     .venv/bin/python bench/bench_verdicts.py --tree /work/wt-h18  # judge another worktree
     .venv/bin/python bench/bench_verdicts.py --json out.json --keep DIR
-    .venv/bin/python bench/bench_verdicts.py --map-polarity master   # maps of masters' caps
+    .venv/bin/python bench/bench_verdicts.py --polarity master   # scans of masters' caps
 """
 
 from __future__ import annotations
@@ -130,9 +130,10 @@ def run(args) -> int:
         rng = np.random.default_rng(seed)
         f = facts[dk]
         if kind == "line":
-            case = cs.random_line(rng, f, name, bad, lateral_err=lat_err).write(work)
+            case = cs.random_line(rng, f, name, bad, lateral_err=lat_err,
+                                  polarity=args.polarity).write(work)
         else:
-            case = cs.random_map(rng, f, name, bad, polarity=args.map_polarity,
+            case = cs.random_map(rng, f, name, bad, polarity=args.polarity,
                                  lateral_err=lat_err).write(work)
         code, res, text = sc.run_check(case, dfiles[dk], *extra, pythonpath=tree)
         right, why = sc.judge(case, code, res)
@@ -211,9 +212,8 @@ def main() -> int:
                    help="passed to the check: the scans' lateral scale error is drawn with "
                    "this standard deviation (default %(default)g %%; 0: the checker's own "
                    "default)")
-    p.add_argument("--map-polarity", default="substrate", choices=["substrate", "master"],
-                   help="the maps' part: a substrate's dimples or a master's caps (lines are "
-                   "of substrates)")
+    p.add_argument("--polarity", default="substrate", choices=["substrate", "master"],
+                   help="the part scanned: a substrate's dimples or a master's caps")
     p.add_argument("--stratified-scale", action="store_true",
                    help="draw the scans' lateral scale errors stratified (see strata)")
     p.add_argument("--only", nargs="+", help="run only the cases whose name contains one "

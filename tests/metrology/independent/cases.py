@@ -218,9 +218,10 @@ MAP_DEFECTS = [*LINE_DEFECTS, "astigmatic", "displaced", "land-bump", "land-debr
 
 
 def random_line(rng, f: sc.Facts, name: str, bad: str | None,
-                lateral_err: float | None = None) -> sc.Case:
+                lateral_err: float | None = None, polarity: str = "substrate") -> sc.Case:
     """A stylus line along a lattice row of a random plate and set-up (``lateral_err``: the
-    instrument's scale error in place of the one drawn, the draws staying the same)."""
+    instrument's scale error in place of the one drawn, the draws staying the same; of a
+    substrate's dimples or a master's caps)."""
     rows = len(np.unique(np.round(f.sites[:, 1], 6)))
     row = int(rng.integers(-(rows // 2) + 1, rows // 2))
     n = int(rng.choice([3, 4, 5, 0]))  # 0: the whole row
@@ -228,10 +229,10 @@ def random_line(rng, f: sc.Facts, name: str, bad: str | None,
     (x0, y0), length = sc.row_line(f, row, n=n or None)
     form = _random_form(rng, pv, (x0 + length / 2, y0 + rng.uniform(-2, 2)),
                         (length / 2, length / 2)) if pv else ph.Form()
-    part = nominal(f, form=form)
+    part = nominal(f, polarity, form=form)
     named = at = None
     if bad == "shrink":
-        part = nominal(f, form=form, shrink_pct=rng.uniform(0.5, 1.0),
+        part = nominal(f, polarity, form=form, shrink_pct=rng.uniform(0.5, 1.0),
                        about=tuple(f.sites.mean(0)))
         named, n = "pitch|position|scale", 0
     elif bad:
