@@ -239,8 +239,8 @@ def _plan(design: Design) -> FiducialPlan:
             continue
         return FiducialPlan(fids, "full" if i == 0 else "reduced", "corners",
                             _dropped(i, misfits))
-    if not design.plate_outline.is_axis_rectangle:
-        return _outline_plan(design)
+    if not design.plate_outline.is_axis_rectangle or design.keep_outs:
+        return _outline_plan(design)  # keep-outs where the corner layout's marks would go
     raise misfits[-1]
 
 

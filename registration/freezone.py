@@ -6,8 +6,10 @@ The plate's bounding box is sampled on a grid of step ``h`` (0.05 mm, coarser on
 inside the plate outline (negative outside) and the distance to the nearest dimple rim; a
 box keeps a clearance ``c`` from the edge (or the rims) where the minimum of the map over
 the grid points covering it is at least ``c + h`` (both maps are 1-Lipschitz, so the
-continuous minimum is within ``h`` of the sampled one). Keep-outs need nothing of their own:
-they hold no dimples, so they are free space wherever they lie inside the plate.
+continuous minimum is within ``h`` of the sampled one). Keep-outs hold no dimples but are no
+place for a mark either (ejector pins, gates, labels): the edge map is the smaller of the
+distance inside the plate and the distance outside each keep-out, so a mark keeps the same
+clearance from a keep-out as from the plate edge.
 
 Marks ``F1`` ``F2`` ``F3`` go to the feasible points farthest towards the lower-left,
 lower-right and upper-left (on a rectangle: its corners, as the corner layout), the key
@@ -98,7 +100,10 @@ class FreeMap:
         pts = np.c_[gx.ravel(), gy.ravel()]
         inside = grid_inside(plate.polyline(1e-4), self.xs, self.ys).ravel()
         edge = _edge_distance(plate, self.xs, self.ys, h, inside)
-        self.edge = np.where(inside, edge, -edge).reshape(gx.shape).astype(np.float32)
+        edge = np.where(inside, edge, -edge)
+        for ko in design.keep_outs:  # positive outside the keep-out
+            np.minimum(edge, ko.signed_distance(pts), out=edge)
+        self.edge = edge.reshape(gx.shape).astype(np.float32)
         rim = np.full(len(pts), -np.inf, np.float32)
         c = design.lattice.centers
         if len(c):

@@ -4,8 +4,10 @@
 A part feature keeps ``EDGE_CLEARANCE`` sizes from the plate edge and ``RIM_CLEARANCE`` sizes
 from every rim; its mask artwork keeps ``PAGE_GAP_MM`` inside the plate outline (the page is
 the plate's bounding box, the film is cut along the outline) and ``FIELD_GAP_MM`` from every
-rim; neighbouring features keep ``FEATURE_GAP_MM`` between their boxes. :func:`check` raises
-:class:`Misfit` with the first rule broken.
+rim; neighbouring features keep ``FEATURE_GAP_MM`` between their boxes. A keep-out
+(``[[keep_outs]]``: ejector pins, gates, labels) is no place for a mark either: the part
+feature keeps ``EDGE_CLEARANCE`` sizes and its artwork ``PAGE_GAP_MM`` outside every keep-out,
+as from the plate edge. :func:`check` raises :class:`Misfit` with the first rule broken.
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ from .geometry import (
     extent_bbox,
 )
 
-__all__ = ["Misfit", "check", "what", "rim_distance", "edge_distance", "SAMPLE_MM"]
+__all__ = ["Misfit", "check", "what", "rim_distance", "edge_distance", "keep_out_distance",
+           "SAMPLE_MM"]
 
 #: boundary samples of a box on a non-rectangular plate, at most this far apart (mm)
 SAMPLE_MM = 0.1
@@ -82,6 +85,28 @@ def edge_distance(plate: Outline, extent: Extent) -> float:
     return float(-plate.signed_distance(box_edge_points(e, SAMPLE_MM)).max())
 
 
+def keep_out_distance(keep_outs, extent: Extent) -> float:
+    """How far (mm) a circle or rectangle lies outside every keep-out (negative: it enters
+    one; inf: there are none). Circles exact; boxes: their edges sampled every
+    ``SAMPLE_MM / 4`` less half that spacing (the distance is 1-Lipschitz along an edge), and
+    a keep-out whose outline lies inside the box counts as entered that deep."""
+    kind, e = extent
+    out = math.inf
+    for ko in keep_outs:
+        if kind == "circle":
+            d = float(ko.signed_distance(np.array([[e[0], e[1]]]))[0] - e[2])
+        else:
+            step = SAMPLE_MM / 4
+            d = float(ko.signed_distance(box_edge_points(e, step)).min()) - step / 2
+            ring = ko.polyline(1e-4)
+            deep = np.minimum.reduce([ring[:, 0] - e[0], e[2] - ring[:, 0],
+                                      ring[:, 1] - e[1], e[3] - ring[:, 1]])
+            if (deep > 0).any():
+                d = min(d, -float(deep.max()))
+        out = min(out, d)
+    return out
+
+
 def check(design: Design, fids: list[Fiducial]) -> None:
     """Raise :class:`Misfit` with the first clearance rule a feature of ``fids`` breaks."""
     plate = design.plate_outline
@@ -95,6 +120,12 @@ def check(design: Design, fids: list[Fiducial]) -> None:
             raise Misfit(what(design, f), f"it must keep {EDGE_CLEARANCE:g} x its size "
                          f"({EDGE_CLEARANCE * size:g} mm) from the plate edge, it has "
                          f"{edge:.3g} mm", margin=False)
+        for ext, need, whose in ((part, EDGE_CLEARANCE * size, "it"),
+                                 (mask, PAGE_GAP_MM, "its mask artwork")):
+            ko = keep_out_distance(design.keep_outs, ext)
+            if ko < need - eps:
+                raise Misfit(what(design, f), f"{whose} must keep {need:g} mm outside every "
+                             f"keep-out, it has {ko:.3g} mm", margin=False)
         rim = rim_distance(design, part)
         if rim < RIM_CLEARANCE * size - eps:
             raise Misfit(what(design, f), f"it must keep {RIM_CLEARANCE:g} x its size "

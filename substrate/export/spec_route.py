@@ -88,10 +88,10 @@ def origination_row(rd: dict[str, Any], v) -> tuple[str, str]:
     p = rd["process"]
     if p is None:
         return ("Origination", v("origination", "machined or written, origination not "
-                                 "chosen (route page)"))
+                                 "chosen (route: <<sheet:route>>)"))
     feas = ("feasible for this design" if rd["feasible"] else
             "NOT FEASIBLE for this design: " + "; ".join(rd["limits"]))
-    return ("Origination", f"{p['name']}: {feas} (route page)")
+    return ("Origination", f"{p['name']}: {feas} (route: <<sheet:route>>)")
 
 
 def route_rows(rd: dict[str, Any], v) -> list[tuple[str, str]]:

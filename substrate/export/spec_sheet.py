@@ -27,6 +27,7 @@ import numpy as np
 
 from ..io import atomic_write_bytes, atomic_write_text
 from ..model.design import Design
+from ..model.route import CONVEX, route_of
 from ..optics import tolerance_in_degrees
 from ..version import __version__
 from .spec_drawing import SECTION_LETTER, plan_scale
@@ -190,7 +191,9 @@ def _cad_forms(design: Design, artifacts: dict[str, dict[str, Any]], refs: str
     inst = _have(artifacts, "master_instanced_step")
     add("Opening or quoting in CAD", inst, "the instanced STEP: an assembly of the plate "
         f"with its marks and one cap part placed on each of the {design.dimple_count:,} sites "
-        "(mirrored); FreeCAD: File > Import",
+        "(mirrored); FreeCAD: File > Import, in scripts Import.insert(path, doc, "
+        "merge=False) (FreeCAD 0.20's scripted import with its default merge crashes on "
+        "every STEP assembly)",
         "no instanced STEP in this build")
     out.append({"process": "Sheets larger than a vendor takes in one file", "files": [],
                 "use": "tiles cut along the lattice: substrate tiles DESIGN --tile-size WxH "
@@ -280,20 +283,41 @@ def _tolerances(design: Design) -> dict[str, Any]:
     }
 
 
-def _replication(artifacts: dict[str, dict[str, Any]], polarities: tuple[str, ...]
-                 ) -> list[dict[str, Any]]:
-    """Each generation of the replication chain with the files of its model polarity."""
+def _files_by_polarity(artifacts: dict[str, dict[str, Any]]) -> dict[str, list[str]]:
     by_pol: dict[str, list[str]] = {}
     for role, a in artifacts.items():
         pol = a.get("polarity") or next(
             (p for p in ("master", "substrate") if role.startswith(p)), None)
         if pol:
             by_pol.setdefault(pol, []).append(a["path"])
-    return [
-        {"generation": g, "polarity": sign, "shape": shape, "model_polarity": pol,
-         "files": sorted(by_pol.get(pol, [])), "built": pol in polarities}
-        for g, sign, pol, shape in REPLICATION
-    ]
+    return by_pol
+
+
+def _replication(design: Design, artifacts: dict[str, dict[str, Any]],
+                 polarities: tuple[str, ...]) -> list[dict[str, Any]]:
+    """Each generation of the replication chain with the files of its model polarity: the
+    order's route (``route_of``) when ``[order] origination`` is set, else the legacy chain
+    from a convex master (:data:`REPLICATION`)."""
+    by_pol = _files_by_polarity(artifacts)
+    if design.order.origination is None:
+        return [
+            {"generation": g, "polarity": sign, "shape": shape, "model_polarity": pol,
+             "files": sorted(by_pol.get(pol, [])), "built": pol in polarities}
+            for g, sign, pol, shape in REPLICATION
+        ]
+    out = []
+    for e in route_of(design)["generations"]:
+        convex = e["polarity"] == CONVEX
+        pol = e["model_polarity"]
+        out.append({
+            "generation": e["name"], "index": e["generation"],
+            "polarity": "positive" if convex else "negative",
+            "shape": (f"convex caps standing the sag above the plate top: {e['made_by']}"
+                      if convex else f"concave dimples the sag deep: {e['made_by']}"),
+            "model_polarity": pol, "frame": e["frame"], "material": e["material"],
+            "deliverable": e["deliverable"], "files": sorted(by_pol.get(pol, [])),
+            "built": pol in polarities})
+    return out
 
 
 def _datum(design: Design) -> dict[str, Any]:
@@ -393,7 +417,7 @@ def spec_data(
         "tolerances": _tolerances(design),
         "polarity": design.polarity,
         "polarities_built": list(polarities),
-        "replication": _replication(artifacts, polarities),
+        "replication": _replication(design, artifacts, polarities),
         "datum": _datum(design),
         "fiducials": fids,
         "height_maps": _height_maps(artifacts),

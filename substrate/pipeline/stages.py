@@ -95,7 +95,8 @@ def stage_cad_forms(ctx: BuildContext) -> None:
                                    features=feats)
     ctx.add("master_instanced_step", p, "master, instanced: an assembly of the plate with its "
             "marks and one cap part placed on every lattice site through row sub-assemblies; "
-            "AP214, mm; FreeCAD opens it through File > Import",
+            "AP214, mm; FreeCAD opens it through File > Import (scripts: Import.insert with "
+            "merge=False)",
             **meta, **facts)
 
 

@@ -80,13 +80,16 @@ def test_every_sheet_reference_names_the_sheet_its_table_is_on(sheets, name):
         texts = [p.extract_text() for p in pdf.pages]
     first = {k: next(i for i, t in enumerate(texts, 1) if mark in t) for k, mark in (
         ("order", "spec sheet, order"), ("fiducials", "Fiducials (mm): part coordinates"),
-        ("acceptance", "10 Acceptance"), ("height_maps", "Which CAD form"))}
+        ("acceptance", "10 Acceptance"), ("height_maps", "Which CAD form"),
+        ("route", "spec sheet, route and tool"))}
     sheets_ = data["sheets"]
     assert sheets_["total"] == len(texts)
     assert sheets_["order"] == first["order"] and sheets_["fiducials"] == first["fiducials"]
     assert sheets_["acceptance"] == first["acceptance"]
+    assert sheets_["route"] == first["route"]
     flat = " ".join(" ".join(t.split()) for t in texts)
-    assert "<<sheet:" not in flat and "page 3" not in flat
+    assert "<<sheet:" not in flat and "page 3" not in flat and "route page" not in flat
+    assert f"(route: sheet {first['route']})" in flat
     assert f"coordinates: sheet {first['fiducials']}" in flat
     assert f"the order (sheet {first['order']}) has the rest" in flat
 

@@ -250,7 +250,7 @@ def test_an_infeasible_origination_is_flagged_on_the_sheet():
     od = data["order"]
     rows = dict(order_sections(od, d)[1][1])
     assert rows["0: original"].endswith("grayscale_lithography: NOT FEASIBLE for this design: "
-                                        "cap depth 362.6 um > 100 um (route page)")
+                                        "cap depth 362.6 um > 100 um (route: <<sheet:route>>)")
     assert rows["0: original"].startswith("convex caps (master polarity), mirrored frame")
     table = dict(route_table_rows(od["route"]))
     assert table["grayscale_lithography"].startswith("not feasible: cap depth 362.6 um")

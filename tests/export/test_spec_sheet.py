@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from substrate import preset
 from substrate.export.spec_sheet import spec_data, write_spec_pdf
 
 
@@ -101,3 +102,26 @@ def test_the_sheet_of_a_package_with_its_files_keeps_its_layout(package, pdf_lay
     pytest.importorskip("pdfplumber")
     pdf = package.out_dir / package.artifacts["spec_sheet_pdf"]["path"]
     assert pdf_layout.faults(pdf) == []
+
+
+def test_replication_follows_the_order_route_when_an_origination_is_set():
+    """A diamond-turned original is concave (a cutting tool makes dimples): to a concave
+    moulded substrate it goes through one convex nickel shim, each step reversing the
+    surface; the legacy 'generation 0 = convex master' list must not be printed."""
+    from substrate.export.spec_sheet import _replication
+
+    d = preset("1.0mm").replace(order={"origination": "diamond_turned"})
+    art = {role: {"path": path, "polarity": pol, "bytes": 1, "sha256": "0" * 64,
+                  "description": role}
+           for role, path, pol in (("substrate_step", "s.step", "substrate"),
+                                   ("master_step", "m.step", "master"))}
+    rep = _replication(d, art, ("master", "substrate"))  # spec_data's "replication"
+    assert [r["polarity"] for r in rep] == ["negative", "positive", "negative"]
+    assert [r["model_polarity"] for r in rep] == ["substrate", "master", "substrate"]
+    assert rep[0]["generation"] == "original" and rep[-1]["deliverable"] is True
+    assert "master" not in [r["generation"] for r in rep]
+    assert rep[0]["files"] == ["s.step"] and rep[1]["files"] == ["m.step"]
+    assert "mirrored" in rep[1]["frame"] and "part coordinates" in rep[0]["frame"]
+    # a convex original (reflow) is one moulding from the concave deliverable
+    rep = _replication(preset("1.0mm").replace(order={"origination": "reflow"}), {}, ())
+    assert [r["polarity"] for r in rep] == ["positive", "negative"]
