@@ -15,6 +15,7 @@ of the same sheet at the finest pixel the build allows (``write_heightmap_png``)
 
     .venv/bin/python bench/bench_cad_forms.py            # about 5 minutes (A4 single solid)
     .venv/bin/python bench/bench_cad_forms.py --quick    # 1,600 and 6,400 caps only
+    .venv/bin/python bench/bench_cad_forms.py --gds-only # the A4 grayscale GDS only
     .venv/bin/python bench/bench_cad_forms.py --json out.json
 """
 
@@ -143,6 +144,8 @@ def bench_gds(work: Path) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="1,600 and 6,400 caps, no A4 STEP")
+    ap.add_argument("--gds-only", action="store_true",
+                    help="only the A4 grayscale GDS and its height-map baseline (no STEP)")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds per OCC open")
     ap.add_argument("--json", type=Path, help="write the numbers as JSON")
     args = ap.parse_args()
@@ -153,6 +156,8 @@ def main() -> int:
               ("80x80", base.replace(rows=80, columns=80))]
     if not args.quick:
         plates.append(("A4", base.replace(size_mm=(210.0, 297.0))))
+    if args.gds_only:
+        plates = []
     print(f"CAD forms of the master, python {sys.version.split()[0]}, {os.cpu_count()} cpus, "
           f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
     rows = []
@@ -160,7 +165,9 @@ def main() -> int:
         work = Path(tmp)
         for label, d in plates:
             rows.append(bench_step(d, label, work, args.timeout))
-        print("\n  plate    caps | OCC open: single solid  instanced (ratio)  unit cell (ratio)")
+        if rows:
+            print("\n  plate    caps | OCC open: single solid  instanced (ratio)  unit cell "
+                  "(ratio)")
         for r in rows:
             s, a, c = (_open_s(r[f"{f}_open"]) for f in ("single", "instanced", "cell"))
             print(f"  {r['plate']:>6s} {r['caps']:6d} | {s:14.2f} s {a:9.2f} s ({s / a:6.1f}x) "
@@ -177,7 +184,7 @@ def main() -> int:
           f"in {g['png_write_s']:.1f} s ({g['png_bytes'] / g['gds_bytes']:.0f}x the GDS bytes, "
           f"{g['png_write_s'] / g['gds_write_s']:.0f}x its time); a flat 16-bit raster at 1 um "
           f"is {g['raw_1um_bytes'] / 1e9:.0f} GB")
-    print("  FreeCAD: not installable here, not measured (OCC's reader is its lower bound)")
+    print("  FreeCAD: measured by bench/bench_freecad.py")
     if args.json:
         args.json.write_text(json.dumps({"step": rows, "gds": g}, indent=2) + "\n")
     return 0

@@ -25,7 +25,7 @@ import numpy as np
 from ..model.design import Design
 from ..model.surface import surface_height
 from . import spec_outline
-from .spec_layout import MIN_PT, PAGE_PT, width_pt
+from .spec_layout import MIN_PT, PAGE_PT, reside, spread, width_pt
 
 __all__ = ["plan_view", "section_view", "lattice_view", "elevation_view", "projection_symbol",
            "plan_scale", "section_scale", "section_cap", "MAX_PLAN_CAPS", "add_axes_pt",
@@ -96,31 +96,6 @@ def _frame(ax, box_pt: tuple[float, float], data: tuple[float, float, float, flo
 
 
 # -- plan view --------------------------------------------------------------------------------
-def _spread(items: list[tuple[float, float]], lo: float, hi: float, gap: float) -> list[float]:
-    """Centres for labels of half widths ``hw`` wanted at ``c`` ((c, hw) pairs), kept in
-    [lo, hi] and apart by ``gap``; order kept."""
-    order = sorted(range(len(items)), key=lambda i: items[i][0])
-    pos = [0.0] * len(items)
-    prev = lo - gap
-    for i in order:
-        c, hw = items[i]
-        pos[i] = max(c, prev + gap + hw, lo + hw)
-        prev = pos[i] + hw
-    nxt = hi + gap
-    for i in reversed(order):
-        c, hw = items[i]
-        pos[i] = min(pos[i], nxt - gap - hw, hi - hw)
-        nxt = pos[i] - hw
-    if sum(2 * hw for _, hw in items) + gap * (len(items) - 1) > hi - lo:
-        return pos  # they do not fit: spread evenly over both ends rather than past hi
-    prev = lo - gap
-    for i in order:  # the backward pass may have pushed the first below lo: lift again
-        c, hw = items[i]
-        pos[i] = max(pos[i], prev + gap + hw, lo + hw)
-        prev = pos[i] + hw
-    return pos
-
-
 def _side_of(x: float, y: float, w: float, h: float) -> str:
     d = {"bottom": y, "top": h - y, "left": x, "right": w - x}
     return min(d, key=d.get)  # type: ignore[arg-type]
@@ -187,14 +162,18 @@ def _datum_box(ax, x_left: float, y_mid: float, letter: str, s: float) -> None:
 
 
 def _place_labels(ax, labels: list[tuple], w: float, h: float, s: float,
-                  band: float) -> None:
+                  band: float, movable: set[str] | None = None) -> None:
     """Labels (text, x, y, side[, datum letter]) outside the plate on their side, spread
     apart, each with a leader from its feature to the label's near edge; a datum letter
-    goes in its frame after the text, with the datum triangle on the feature."""
+    goes in its frame after the text, with the datum triangle on the feature. Labels of
+    ``movable`` texts leave a band too full for the plate (:func:`spec_layout.reside`)."""
     gap, space = GAP_PT / s, SPACE_PT / s
     hh = (LABEL_PT + 3.0) * 1.15 / s  # label height in mm (a datum frame's)
+    labels = reside([(lb + ("",))[:5] for lb in labels], movable or set(), gap, w - gap, space,
+                    lambda t, dl: (width_pt(t, LABEL_PT) + (_box_w(dl) + GAP_PT if dl else 0.0))
+                    / s)
     for side in ("bottom", "top", "left", "right"):
-        mine = [(lb + ("",))[:5] for lb in labels if lb[3] == side]
+        mine = [lb for lb in labels if lb[3] == side]
         if not mine:
             continue
         along_x = side in ("bottom", "top")
@@ -204,7 +183,7 @@ def _place_labels(ax, labels: list[tuple], w: float, h: float, s: float,
         want = [(x if along_x else y) for _, x, y, _, _ in mine]
         # the left band has no witness lines: its labels may run past the plate's height
         ext = 24.0 / s if side == "left" else 0.0
-        pos = _spread(list(zip(want, half, strict=True)), gap - ext,
+        pos = spread(list(zip(want, half, strict=True)), gap - ext,
                       (w if along_x else h) - gap + ext, space)
         for (t, x, y, _, dl), p, a, b in zip(mine, pos, tw, bw, strict=True):
             if side in ("bottom", "top"):
@@ -413,7 +392,8 @@ def plan_view(fig, box: tuple[float, float, float, float], design: Design,
         labels.append((f"orientation chamfer {ch:g} mm", to_x(w - ch / 2), h - ch / 4, "top"))
     labels += _section_line(ax, design, to_x, s, w) + _origin(
         ax, to_x, s, w, "bottom" if plain else ("left" if to_x(0.0) < w / 2 else "right"))
-    _place_labels(ax, labels + outline_labels, w, h, s, band_pt / s)
+    _place_labels(ax, labels + outline_labels, w, h, s, band_pt / s,
+                  movable={str(f["id"]) for f in named})
     if spec_outline.flat_of(design.plate_outline) or design.plate_outline.shape in (
             "round", "circle", "wafer"):
         _round_dimensions(ax, design, s, band_pt)

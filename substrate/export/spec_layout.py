@@ -18,7 +18,7 @@ from functools import lru_cache
 from typing import Any
 
 __all__ = ["PAGE_PT", "FONT", "MONO", "width_pt", "wrap", "Block", "heading", "rows", "para",
-           "Frame", "Flow", "page_axes", "LINE", "MIN_PT", "NullAxes"]
+           "Frame", "Flow", "page_axes", "LINE", "MIN_PT", "NullAxes", "spread", "reside"]
 
 #: A4 portrait (points)
 PAGE_PT = (595.28, 841.89)
@@ -221,3 +221,53 @@ class NullAxes:
 
     def __getattr__(self, name: str):
         return lambda *a, **k: None
+
+
+def spread(items: list[tuple[float, float]], lo: float, hi: float, gap: float) -> list[float]:
+    """Centres for labels of half widths ``hw`` wanted at ``c`` ((c, hw) pairs), kept in
+    [lo, hi] and apart by ``gap``; order kept."""
+    order = sorted(range(len(items)), key=lambda i: items[i][0])
+    pos = [0.0] * len(items)
+    prev = lo - gap
+    for i in order:
+        c, hw = items[i]
+        pos[i] = max(c, prev + gap + hw, lo + hw)
+        prev = pos[i] + hw
+    nxt = hi + gap
+    for i in reversed(order):
+        c, hw = items[i]
+        pos[i] = min(pos[i], nxt - gap - hw, hi - hw)
+        nxt = pos[i] - hw
+    if sum(2 * hw for _, hw in items) + gap * (len(items) - 1) > hi - lo:
+        return pos  # they do not fit: spread evenly over both ends rather than past hi
+    prev = lo - gap
+    for i in order:  # the backward pass may have pushed the first below lo: lift again
+        c, hw = items[i]
+        pos[i] = max(pos[i], prev + gap + hw, lo + hw)
+        prev = pos[i] + hw
+    return pos
+
+
+def reside(labels: list[tuple], movable: set[str], lo: float, hi: float, space: float,
+           width) -> list[tuple]:
+    """Labels (text, x, y, side, datum letter) around a plate, with those of ``movable``
+    texts moved from a bottom or top band whose labels (``width(text, letter)`` each, apart
+    by ``space``) need more than ``hi - lo`` to the left or right band, the outermost first:
+    otherwise the band runs past the plate's corners, across the witness lines of its width
+    and the origin's label (a wafer at 1:5)."""
+    out = list(labels)
+
+    def used(side: str) -> float:
+        mine = [lb for lb in out if lb[3] == side]
+        return sum(width(t, dl) for t, _, _, _, dl in mine) + space * max(len(mine) - 1, 0)
+
+    mid = (lo + hi) / 2
+    for side in ("bottom", "top"):
+        order = sorted((i for i, lb in enumerate(out) if lb[3] == side and lb[0] in movable),
+                       key=lambda i: -abs(out[i][1] - mid))
+        for i in order:
+            if used(side) <= hi - lo:
+                break
+            t, x, y, _, dl = out[i]
+            out[i] = (t, x, y, "left" if x < mid else "right", dl)
+    return out

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..io import atomic_write_bytes
 from ..model.design import Design
+from ..model.route import default_part_number
 from ..version import __version__
 from .spec_layout import (
     FONT,
@@ -33,10 +34,16 @@ from .spec_layout import (
     width_pt,
 )
 
-__all__ = ["write_tiles_sheet"]
+__all__ = ["write_tiles_sheet", "part_number"]
 
 _X0, _X1 = 36.0, PAGE_PT[0] - 30.0
 _FOOT = (_X0, 18.0, _X1 - _X0, 26.0)
+
+
+def part_number(sheet: Design) -> str:
+    """The set's part number: the order's, else the sheet's name and the first digits of its
+    geometry hash (as the part's sheet): different geometry, different part number."""
+    return sheet.order.part_number or default_part_number(sheet)
 
 
 def _status(sheet: Design) -> str:
@@ -50,7 +57,7 @@ def _footer(fig, sheet: Design, page: int, pages: int) -> None:
     ax.set_xlim(0, w)
     ax.set_ylim(0, h)
     o = sheet.order
-    cells = [("Part number", o.part_number or sheet.name, 0.30), ("Revision", o.revision, 0.10),
+    cells = [("Part number", part_number(sheet), 0.30), ("Revision", o.revision, 0.10),
              ("Status", "DRAFT" if _status(sheet) == "draft" else "RELEASED", 0.14),
              ("Design", f"{sheet.name} (tiles)", 0.32), ("Sheet", f"{page} of {pages}", 0.14)]
     xx = 0.0
@@ -121,7 +128,7 @@ def _pages(sheet: Design, index: dict[str, Any], polys: list[np.ndarray], factor
         state["n"] += 1
         ax = page_axes(state["fig"])
         draft = " (DRAFT)" if _status(sheet) == "draft" else ""
-        ax.text(_X0, PAGE_PT[1] - 26, f"{sheet.order.part_number or sheet.name} rev "
+        ax.text(_X0, PAGE_PT[1] - 26, f"{part_number(sheet)} rev "
                 f"{sheet.order.revision}{draft}: tiles of the sheet", fontsize=12,
                 fontweight="bold", va="top", parse_math=False)
         _footer(state["fig"], sheet, state["n"], total)

@@ -148,11 +148,7 @@ def test_the_sheets_of_coupons_wafers_a_panel_and_a4_keep_their_layout(tmp_path,
     fids = [f.to_dict() for f in place_fiducials(d)]
     data = spec_data(d, {}, fiducials=fids)
     path = write_spec_pdf(d, data, tmp_path / "s.pdf")
-    faults = pdf_layout.faults(path)
-    if name == "wafer150":  # known: at 1:5 leaders of the crowded bottom-left run through
-        faults = [f for f in faults  # the flat's label and the origin's (no overlap)
-                  if "crosses 'SEMI M1 flat" not in f and "crosses 'O (0, 0)'" not in f]
-    assert faults == []
+    assert pdf_layout.faults(path) == []
     with pdfplumber.open(path) as pdf:
         assert min(c["size"] for p in pdf.pages for c in p.chars if c["upright"]) >= 7 - 1e-6
         flat = " ".join(" ".join(p.extract_text().split()) for p in pdf.pages)

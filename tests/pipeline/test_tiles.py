@@ -271,6 +271,10 @@ def test_every_tile_carries_its_own_datums_and_the_set_sheet_states_the_join(pla
         text = " ".join(" ".join(p.extract_text().split()) for p in pdf.pages)
         assert min(c["size"] for p in pdf.pages for c in p.chars if c["upright"]) >= 7 - 1e-6
     assert "DRAFT" in text and "butted seam to seam" in text
+    from substrate.model.design import load_design
+
+    set_design = load_design(plan_dir / "sheet.toml")
+    assert f"{set_design.name}-{_geometry_digits(set_design)} rev A" in text
     for t in idx["tiles"]:
         d = t["datums"]["D1_mm"]
         assert t["name"] in text and f"D1 ({d[0]:.4f}, {d[1]:.4f})" in text
@@ -364,3 +368,26 @@ def test_panel_sheet_is_refused():
     sheet = preset("1.0mm").replace(size_mm=SHEET_MM, panel={"columns": 2, "rows": 1})
     with pytest.raises(DesignError, match="panel"):
         plan_tiles(sheet, TILE_MM)
+
+
+def _geometry_digits(design) -> str:
+    """The first 6 hex digits of sha256 over the design's canonical JSON without its name and
+    order (the part number's rule, written out here)."""
+    import hashlib
+
+    d = {k: v for k, v in design.to_dict().items() if k not in ("name", "order")}
+    text = json.dumps(d, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:6]
+
+
+def test_the_tiles_sheet_part_number_changes_with_the_geometry(sheet):
+    """Different geometry, a different part number on the set's sheet; a renamed sheet of the
+    same geometry keeps the digits; a part number the user sets is used as it is."""
+    from substrate.export.spec_tiles import part_number
+
+    other = sheet.replace(size_mm=(SHEET_MM[0] + 2.0, SHEET_MM[1]))
+    a, b = part_number(sheet), part_number(other)
+    assert a != b
+    assert a.endswith(_geometry_digits(sheet)) and b.endswith(_geometry_digits(other))
+    assert part_number(sheet.replace(name="renamed")) == f"renamed-{_geometry_digits(sheet)}"
+    assert part_number(sheet.replace(order={"part_number": "PN-7"})) == "PN-7"
