@@ -196,11 +196,12 @@ def _lighting_rows(lit: dict[str, Any]) -> list[tuple[str, str]]:
            ("Lighting coverage", f"{lit['lighting_coverage_deg']:g} deg cone")]
     tid = lit["tolerance_in_degrees"]
     if tid:
+        # one row: the four rows it was ran page 1 over by a line or two (a near-empty
+        # continuation sheet on the default and A4)
         out.append(("Direction error at the tolerances",
-                    f"{tid['combined_deg']:.3g} deg at most, of which:"))
-        out += [("  radius alone", f"{tid['from_radius_deg']:.3g} deg"),
-                ("  sag alone", f"{tid['from_sag_deg']:.3g} deg"),
-                ("  radius and sag at their limits", f"{tid['worst_case_deg']:.3g} deg")]
+                    f"{tid['combined_deg']:.3g} deg at most, of which radius alone "
+                    f"{tid['from_radius_deg']:.3g} deg, sag alone {tid['from_sag_deg']:.3g} "
+                    f"deg, both at their limits {tid['worst_case_deg']:.3g} deg"))
     return out
 
 

@@ -162,3 +162,15 @@ def test_the_sheets_of_coupons_wafers_a_panel_and_a4_keep_their_layout(tmp_path,
         want = (f"{ln}: all {n} whole dimples it crosses" if n < 5 else
                 f"{ln}: at least 5 of the {n} whole dimples it crosses")
         assert want in flat
+
+
+@pytest.mark.parametrize("name", ["1.0mm", "2.3mm"])
+def test_no_sheet_is_a_near_empty_continuation(sheets, name):
+    """Each sheet carries more than a stray row of the one before it (page 1 of the default
+    and of A4 ran over by one lighting row onto a sheet of its own)."""
+    path, _ = sheets[name]
+    with pdfplumber.open(path) as pdf:
+        for i, page in enumerate(pdf.pages, 1):
+            body = [w["text"] for w in page.extract_words()
+                    if 45 < w["top"] < page.height - 50]  # between the header and the footer
+            assert len(body) > 20, (i, " ".join(body))
