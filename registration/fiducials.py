@@ -195,6 +195,10 @@ def fiducial_plan(design: Design) -> FiducialPlan:
         if need is not None:
             raise DesignError(f"margin_mm={design.margin_mm:g} is too small for {e.what}: "
                               f"{e.rule}; margin_mm >= {need:g} would hold them") from None
+        if design.keep_outs:  # a larger plate would not move them: name them
+            raise DesignError(f"{_plate_is(design)} outside its keep-outs has no room for "
+                              f"{e.what}: {e.rule}; move or shrink the keep-outs or use a "
+                              "larger plate") from None
         size = smallest_plate(design)  # no margin helps: the plate itself is too small
         hint = (f"; the smallest plate that holds a chiral set (F1-F3 and the key F4) is "
                 f"{size}" if size else "; use a larger plate or smaller features")

@@ -104,7 +104,9 @@ def test_no_mark_lies_in_a_keep_out_where_a_mark_would_go(name):
 
 def test_a_plate_with_no_room_outside_its_keep_outs_is_refused_in_one_line():
     """A 10 mm coupon with a keep-out on its F1 corner has no room for a chiral set: refused
-    (DesignError naming the plate and the marks), not marked inside the keep-out."""
+    (DesignError naming the plate, its keep-outs and the marks), not marked inside the
+    keep-out."""
     d = _with_keep_out_at_f1("1.0mm", dict(size_mm=(10.0, 10.0), margin_mm=3.0))
-    with pytest.raises(DesignError, match="too small for fiducial_kind"):
+    with pytest.raises(DesignError, match="outside its keep-outs has no room for "
+                                          "fiducial_kind"):
         place_fiducials(d)
