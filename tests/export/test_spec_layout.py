@@ -168,9 +168,16 @@ def test_the_sheets_of_coupons_wafers_a_panel_and_a4_keep_their_layout(tmp_path,
 def test_no_sheet_is_a_near_empty_continuation(sheets, name):
     """Each sheet carries more than a stray row of the one before it (page 1 of the default
     and of A4 ran over by one lighting row onto a sheet of its own)."""
+    import pypdfium2 as pdfium
+
     path, _ = sheets[name]
-    with pdfplumber.open(path) as pdf:
-        for i, page in enumerate(pdf.pages, 1):
-            body = [w["text"] for w in page.extract_words()
-                    if 45 < w["top"] < page.height - 50]  # between the header and the footer
-            assert len(body) > 20, (i, " ".join(body))
+    doc = pdfium.PdfDocument(str(path))
+    try:
+        for i in range(len(doc)):
+            page = doc[i]
+            w, h = page.get_size()
+            # between the header (title, 'sheet n of m') and the footer's title block
+            body = page.get_textpage().get_text_bounded(0, 50, w, h - 45).split()
+            assert len(body) > 20, (i + 1, " ".join(body))
+    finally:
+        doc.close()
