@@ -114,7 +114,7 @@ def write_reflectance_film(job: FilmJob, out_dir: str | Path, stem: str,
              f"reduction K={o.echo_iterations}, {o.samples}^2 samples per dimple")
     fs = job.compose()
     progress(f"reflectance film: {job.dev.cols} x {job.dev.rows} px at {o.dpi} dpi")
-    plain, full = job.render(fs)
+    _, full = job.render(fs)
     facts = _film_facts(job, fs)
     facts["echo_reduction"].update(echo_through_raster(
         job.design, fs.grid, fs.first, fs.values, fs.coefficients, fs.coverage, fs.bits == 1,
@@ -122,7 +122,7 @@ def write_reflectance_film(job: FilmJob, out_dir: str | Path, stem: str,
     base = f"{stem}_reflectance_film"
     what = (f"reflectance film, {fs.halftone}, {o.samples} samples per dimple, {o.dpi} dpi, "
             f"toner side {job.toner_side}{' (mirrored)' if job.info['mirrored'] else ''}")
-    pdf = write_film_pdf(out_dir / f"{base}.pdf", job.art, job.dev, plain.tobytes(), fs.bits,
+    pdf = write_film_pdf(out_dir / f"{base}.pdf", job.dev, full.tobytes(), fs.bits,
                          _pdf_info(job, fs))
     tif = write_film_tiff(out_dir / f"{base}.tif", job.dev, full.tobytes(), fs.bits,
                           _pdf_info(job, fs)["Title"])

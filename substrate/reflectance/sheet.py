@@ -1,20 +1,32 @@
-"""Writing the film: a PDF with the raster at exact physical size under the vector artwork,
-and a TIFF at the device resolution.
+"""Writing the film: a PDF whose one image is the TIFF's raster at exact physical size on
+the device pixel grid, and the TIFF at the device resolution.
 
 **PDF** (written here, 1.4, no dates or ids, so the same film gives the same bytes): one
 page on the device pixel grid. Its MediaBox is ``cols x rows`` device pixels (p = 25.4 / dpi
 mm, ``cols = ceil(W / p)``), anchored at the plate's top-left corner: ``[0, H - rows p,
 cols p, H]`` in points, so the page covers the plate and at most one pixel more to the right
-and below, and page coordinates stay the plate's (the artwork and ``fiducials_csv`` need no
-shift). A RIP at the film's dpi makes a bitmap of exactly ``cols x rows`` pixels whose pixel
-(row, col) is image pixel (row, col): the sizes are written a hair (< 1e-6 pt) under the
-exact value, so no renderer rounds up to one pixel more and stretches. The film raster is
-one image XObject (DeviceGray, 1 bit per pixel for a halftone, 8 for grayscale; 1 = clear,
-``/Interpolate false``, Flate) filling that box. The registration artwork is drawn over it
-as filled paths (nonzero rule), black, in page millimetres.
+and below, and page coordinates stay the plate's (``fiducials_csv`` needs no shift). A RIP at
+the film's dpi makes a bitmap of exactly ``cols x rows`` pixels whose pixel (row, col) is
+image pixel (row, col): the sizes are written a hair (< 1e-6 pt) under the exact value, so
+no renderer rounds up to one pixel more and stretches. The image is the TIFF's raster, the
+registration artwork included (drawn into it at the same pixel centres), filling that box:
 
-**TIFF**: the same raster with the artwork's regions filled in at the same pixel centres;
-1-bit (CCITT group 4) or 8-bit grey (deflate), with the resolution tags at the device dpi.
+- a halftone (1 bit) is an **image mask** (``/ImageMask true``, samples 0 painted black, 1
+  left clear): renderers copy a stencil at one sample per device pixel as it is, while a
+  1-bit grey *image* at 1:1 is resampled by some (poppler's Splash interpolates any image
+  scaled less than 4 x, whatever ``/Interpolate`` says: 1.5 % grey pixels on the image's
+  edges at 1200 dpi);
+- a grayscale film (8 bits) is a DeviceGray image, 255 = clear, ``/Interpolate false``.
+
+The artwork is not drawn again as vector paths over the image: a RIP paints every pixel a
+path touches (the PDF's scan-conversion rule, poppler's without anti-aliasing) where the
+TIFF fills the pixels whose centre is inside, so vector marks over the raster made a RIP's
+bitmap differ from the TIFF along every edge of the artwork (1.7 % of the pixels at 600 dpi
+on the 2.3 mm preset). The registration artwork as vectors is the mask PDF's
+(``mask_pdf``).
+
+**TIFF**: the same raster, 1-bit (CCITT group 4) or 8-bit grey (deflate), with the
+resolution tags at the device dpi.
 """
 
 from __future__ import annotations
@@ -22,10 +34,6 @@ from __future__ import annotations
 import math
 import zlib
 from pathlib import Path
-
-import numpy as np
-
-from registration.artwork import Artwork
 
 from ..io import atomic_open, atomic_path
 from .raster import DeviceGrid
@@ -39,22 +47,6 @@ _ZLIB_LEVEL = 6
 def _pdf_text(s: str) -> bytes:
     """A PDF text string: UTF-16BE with its byte-order mark, as hex."""
     return b"<FEFF" + s.encode("utf-16-be").hex().upper().encode("ascii") + b">"
-
-
-def _path_ops(art: Artwork) -> bytes:
-    """Fill operators for every layer's loops (points, 3 decimals)."""
-    out = [b"0 g\n"]
-    for lay in art.layers:
-        loops = [lp for pc in lay.pieces for lp in pc.loops()]
-        if not loops:
-            continue
-        parts = []
-        for lp in loops:
-            pts = np.char.mod("%.3f", np.asarray(lp) * PT_PER_MM)
-            xy = np.char.add(np.char.add(pts[:, 0], " "), pts[:, 1])
-            parts.append(xy[0] + " m\n" + " l\n".join(xy[1:]) + " l\nh\n")
-        out.append("".join(parts).encode("ascii") + b"f\n")
-    return b"".join(out)
 
 
 def _pdf_bytes(objects: list[bytes], info: int) -> bytes:
@@ -91,14 +83,16 @@ def device_box_pt(dev: DeviceGrid) -> tuple[str, str, str, str]:
     return iw, ih, bottom, top
 
 
-def write_film_pdf(path: str | Path, art: Artwork, dev: DeviceGrid, image: bytes, bits: int,
+def write_film_pdf(path: str | Path, dev: DeviceGrid, image: bytes, bits: int,
                    info: dict[str, str]) -> Path:
-    """The film PDF (module doc). ``image``: rows top-down, ``bits`` 1 (packed, MSB first,
-    rows padded to a byte) or 8."""
+    """The film PDF (module doc). ``image``: the TIFF's raster, rows top-down, ``bits`` 1
+    (packed, MSB first, rows padded to a byte, 1 = clear) or 8."""
     iw, ih, bottom, top = device_box_pt(dev)
-    content = (f"q\n{iw} 0 0 {ih} 0 {bottom} cm\n/Im0 Do\nQ\n".encode() + _path_ops(art))
+    paint = "0 g " if bits == 1 else ""
+    content = f"q\n{paint}{iw} 0 0 {ih} 0 {bottom} cm\n/Im0 Do\nQ\n".encode()
+    kind = ("/ImageMask true" if bits == 1 else "/ColorSpace /DeviceGray")
     img_head = (f"<< /Type /XObject /Subtype /Image /Width {dev.cols} /Height {dev.rows} "
-                f"/ColorSpace /DeviceGray /BitsPerComponent {bits} /Interpolate false "
+                f"{kind} /BitsPerComponent {bits} /Interpolate false "
                 "/Filter /FlateDecode >>").encode()
     info_dict = b"<< " + b" ".join(f"/{k} ".encode() + _pdf_text(v)
                                    for k, v in info.items()) + b" >>"

@@ -97,10 +97,8 @@ def test_pdf_at_the_film_dpi_is_the_tiff_and_marks_land_where_fiducials_csv_says
     assert clear.shape == tif.shape == (math.ceil(H / p), math.ceil(W / p))
     assert box[0] == 0 and box[3] == pytest.approx(H * 72 / 25.4, abs=1e-5)  # top-left anchored
     assert (box[2] - box[0]) * 1200 / 72 == pytest.approx(tif.shape[1], abs=1e-4)
-    assert np.mean(clear == tif) >= 0.99
-    # the film image alone (away from the artwork's edges) is pixel for pixel the TIFF
-    inner = np.s_[400:-400, 400:-400]
-    assert np.mean(clear[inner] == tif[inner]) > 0.999
+    # the image is the TIFF's raster, artwork included, one sample per device pixel
+    assert np.mean(clear == tif) >= 0.9999
     dark = ~clear
     yy, xx = np.indices(dark.shape)
     cx, cy = (xx + 0.5) * p, H - (yy + 0.5) * p
@@ -120,6 +118,32 @@ def test_pdf_at_the_film_dpi_is_the_tiff_and_marks_land_where_fiducials_csv_says
         assert dark[inner].mean() < 0.2  # the window is clear over the mark
         gx, gy = (w * cx).sum() / w.sum(), (w * cy).sum() / w.sum()
         assert math.hypot(gx - ex, gy - ey) <= CENTROID_TOL_MM, (r["id"], gx - ex, gy - ey)
+
+
+@pytest.mark.parametrize("dpi", [1200])
+def test_pdf_ripped_by_poppler_is_the_tiff(film_run, tmp_path, dpi):
+    """pdftoppm (poppler's Splash, no anti-aliasing) at the film's dpi gives the TIFF: it
+    resamples a 1-bit grey image at 1:1 (1.5 % grey pixels) and paints every pixel a vector
+    path touches, so the film is one image mask with the artwork in it. Skipped without
+    pdftoppm (poppler-utils)."""
+    import shutil
+    import subprocess
+
+    exe = shutil.which("pdftoppm")
+    if exe is None:
+        pytest.skip("pdftoppm (poppler-utils) is not installed")
+    out, man, _ = film_run
+    stem = tmp_path / "rip"
+    subprocess.run([exe, "-r", str(dpi), "-gray", "-aa", "no", "-aaVector", "no", "-png",
+                    "-singlefile", str(out / man["artifacts"]["reflectance_film_pdf"]["path"]),
+                    str(stem)], check=True, capture_output=True, timeout=120)
+    with Image.open(f"{stem}.png") as im:
+        grey = np.asarray(im.convert("L"))
+    with Image.open(out / man["artifacts"]["reflectance_film_tiff"]["path"]) as im:
+        tif = np.asarray(im, dtype=bool)
+    assert grey.shape == tif.shape
+    assert np.mean((grey > 0) & (grey < 255)) < 1e-4  # no resampling
+    assert np.mean((grey >= 128) == tif) >= 0.999
 
 
 def test_tiff_holds_the_right_sample_everywhere_on_the_sheet(film_run):
@@ -172,6 +196,9 @@ def test_pdf_image_is_at_exact_size_without_interpolation(film_run):
     assert float(page.mediabox.top) == pytest.approx(H / 25.4 * 72, abs=1e-5)
     img = page["/Resources"]["/XObject"]["/Im0"].get_object()
     assert img["/BitsPerComponent"] == 1 and img["/Interpolate"].value is False
+    assert img["/ImageMask"].value is True and "/ColorSpace" not in img  # a stencil
+    assert "/Im0 Do" in page.get_contents().get_data().decode()
+    assert " f\n" not in page.get_contents().get_data().decode()  # no vector fill over it
     cols, rows = img["/Width"], img["/Height"]
     text = page.get_contents().get_data().decode()
     a, _, _, dd, e, f = (float(t) for t in text.split("cm")[0].split()[-6:])
