@@ -27,7 +27,11 @@ per pixel), each written here the straightforward way:
 
 The input is a synthetic reflectance function made here (a Phong-lit relief over a textured
 sphere, 1000 x 1414 px, fitted to the PTM biquadratic and written as PTM_FORMAT_LRGB).
-Prints a table, the ratios and one PASS/FAIL line per target; exits 1 if a target fails.
+Also (unless ``--no-rip``) the film PDF of the 2.3 mm preset ripped at its own 600, 1200 and
+2400 dpi by pdftoppm (``-gray -aa no -aaVector no``) and PDFium (pypdfium2, no smoothing),
+each against its TIFF: the share of pixels equal ("not installed" where a renderer is
+missing). Prints a table, the ratios, the film's CPU time beside its wall clock and one
+PASS/FAIL line per target; exits 1 if a target fails.
 """
 
 from __future__ import annotations
@@ -174,10 +178,12 @@ def run(args: argparse.Namespace) -> dict:
     out = work / "film"
     out.mkdir(exist_ok=True)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     job = prepare(design, opts)
     t1 = time.perf_counter()
     arts, _ = write_reflectance_film(job, out, "bench")
     res["film_s"] = time.perf_counter() - t0
+    res["film_cpu_s"] = time.process_time() - c0
     res["prepare_s"] = t1 - t0
     res["film_bytes"] = {a.role: a.path.stat().st_size for a in arts}
     # the stages again, one by one, for the breakdown (not the target)
@@ -215,6 +221,8 @@ def run(args: argparse.Namespace) -> dict:
     res["echo_raster"] = {k: v for k, v in arts[0].facts["echo_reduction"].items()
                           if k.startswith("raster")}
     baselines(design, job, fs, fs0, full, lights, res)
+    if not args.no_rip:
+        res["rip"] = rip_table(work / "rip", ptm)
     res["peak_rss_bytes"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     res["load_end"] = os.getloadavg()
     return res
@@ -247,6 +255,64 @@ def baselines(design, job, fs, fs0, full, lights, res) -> None:
     count = 300
     res["baseline_simulate_s"] = (loop_simulation(design, full, lights, count)
                                   * design.dimple_count / count)
+
+
+def _ripped(pdf: Path, dpi: int, renderer: str) -> np.ndarray | None:
+    """The PDF rasterised at ``dpi`` without rescaling or anti-aliasing, grey (rows, cols),
+    by ``pdftoppm`` or PDFium (pypdfium2); None when that renderer is not installed."""
+    import shutil
+    import subprocess
+
+    from PIL import Image
+
+    if renderer == "pdftoppm":
+        exe = shutil.which("pdftoppm")
+        if exe is None:
+            return None
+        stem = pdf.with_name(f"{pdf.stem}_pdftoppm")
+        subprocess.run([exe, "-r", str(dpi), "-gray", "-aa", "no", "-aaVector", "no", "-png",
+                        "-singlefile", str(pdf), str(stem)], check=True, capture_output=True)
+        with Image.open(f"{stem}.png") as im:
+            return np.asarray(im.convert("L"))
+    try:
+        import pypdfium2 as pdfium
+    except ImportError:
+        return None
+    doc = pdfium.PdfDocument(str(pdf))
+    try:
+        a = doc[0].render(scale=dpi / 72, grayscale=True, no_smoothpath=True,
+                          no_smoothimage=True, no_smoothtext=True).to_numpy()
+    finally:
+        doc.close()
+    return a[..., 0] if a.ndim == 3 else a
+
+
+def rip_table(work: Path, ptm: Path) -> list[dict]:
+    """The film PDF ripped at its own dpi against its TIFF: the 2.3 mm preset (50 x 50 mm),
+    hex27, toner side down, printer factors 1.003 x 0.997, at 600, 1200 and 2400 dpi; per
+    renderer the share of pixels equal (None: renderer not installed)."""
+    from PIL import Image
+
+    design = preset("2.3mm")
+    out = []
+    for dpi in (600, 1200, 2400):
+        folder = work / str(dpi)
+        folder.mkdir(parents=True, exist_ok=True)
+        job = prepare(design, ReflectanceOptions(source=ptm, halftone="hex27", dpi=dpi),
+                      toner_side="down", scale_x=1.003, scale_y=0.997)
+        arts, _ = write_reflectance_film(job, folder, "rip")
+        files = {a.role: a.path for a in arts}
+        with Image.open(files["reflectance_film_tiff"]) as im:
+            tif = np.asarray(im, dtype=bool)
+        row = {"dpi": dpi, "px": [int(tif.shape[1]), int(tif.shape[0])]}
+        for name in ("pdftoppm", "pdfium"):
+            grey = _ripped(files["reflectance_film_pdf"], dpi, name)
+            row[name] = (None if grey is None else
+                         float(np.mean((grey >= 128) == tif)) if grey.shape == tif.shape else
+                         f"bitmap {grey.shape[1]} x {grey.shape[0]}, TIFF {tif.shape[1]} x "
+                         f"{tif.shape[0]}")
+        out.append(row)
+    return out
 
 
 def time_echo_reduction(fs0, iterations: int) -> float:
@@ -304,6 +370,16 @@ def report(res: dict) -> int:
     for k, (mean, worst, n) in res["cases"].items():
         print(f"simulation {k:12s}: RMS mean {mean:.2f} %, worst frame {worst:.2f} % "
               f"({n:,} dimples)")
+    print(f"film CPU time (this process): {res['film_cpu_s']:.2f} s of its "
+          f"{res['film_s']:.2f} s wall clock")
+    if res.get("rip"):
+        print("film PDF ripped at its own dpi against its TIFF (2.3 mm preset, 50 x 50 mm, "
+              "hex27), pixels equal:")
+        for r in res["rip"]:
+            cells = [f"{k} " + (f"{100 * v:.3f} %" if isinstance(v, float) else
+                                "not installed" if v is None else v)
+                     for k, v in r.items() if k in ("pdftoppm", "pdfium")]
+            print(f"  {r['dpi']:5d} dpi ({r['px'][0]} x {r['px'][1]} px): " + ", ".join(cells))
     print(f"peak RSS {res['peak_rss_bytes'] / 1e9:.2f} GB; load average "
           f"{' '.join(f'{x:.2f}' for x in res['load_end'])} at end\n")
     full = tuple(res["sheet_mm"]) == A4_MM
@@ -327,6 +403,8 @@ def main() -> int:
     p.add_argument("--frames", type=int, default=20)
     p.add_argument("--json", type=Path, help="write every number as JSON")
     p.add_argument("--workdir", type=Path, help="where the files go (default: a temp folder)")
+    p.add_argument("--no-rip", action="store_true",
+                   help="skip ripping the film PDF with pdftoppm and PDFium")
     args = p.parse_args()
     res = run(args)
     code = report(res)

@@ -66,7 +66,9 @@ class FilmSamples:
 
 def _u8(t: np.ndarray) -> np.ndarray:
     """A film (J, m) bool or [0, 1] as (m, J) uint8."""
-    return (np.where(t.T, 255, 0) if t.dtype == bool else np.rint(t.T * 255)).astype(np.uint8)
+    if t.dtype == bool:
+        return t.T.astype(np.uint8) * np.uint8(255)
+    return np.rint(t.T * 255).astype(np.uint8)
 
 
 def film_values(ideal: np.ndarray, model: EchoModel, halftone: str, thr: np.ndarray | None,

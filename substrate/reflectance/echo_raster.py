@@ -41,7 +41,8 @@ class PrintedSamples:
     transform: PageTransform
     dev: DeviceGrid
 
-    def at_part(self, xy: np.ndarray) -> np.ndarray:
+    def samples_at(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(dimple, sample) under the device pixel of each part position, -1 where none."""
         t, p = self.transform, self.dev.pixel_mm
         row, col = self.dev.pixel_of(t.points(xy))
         u, v = (col + 0.5) * p, self.dev.page_mm[1] - (row + 0.5) * p
@@ -50,7 +51,16 @@ class PrintedSamples:
         c = self.design.lattice.centers[np.maximum(m, 0)]
         j = self.grid.index_at(x - c[..., 0], y - c[..., 1])
         ok = (m >= 0) & (j >= 0)
+        return np.where(ok, m, -1), np.where(ok, j, -1)
+
+    def values_at(self, where: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """Transmittance at positions found by :meth:`samples_at` (clear where none)."""
+        m, j = where
+        ok = m >= 0
         return np.where(ok, self.values[np.maximum(m, 0), np.maximum(j, 0)] / 255.0, 1.0)
+
+    def at_part(self, xy: np.ndarray) -> np.ndarray:
+        return self.values_at(self.samples_at(xy))
 
 
 def echo_through_raster(design: Design, grid: SampleGrid, first: np.ndarray,
@@ -72,9 +82,11 @@ def echo_through_raster(design: Design, grid: SampleGrid, first: np.ndarray,
     else:
         ideal = targets(coefficients[idx], d1)
     out = {"raster_dimples": int(len(idx))}
+    look = PrintedSamples(design, grid, first, transform, dev)
+    where = look.samples_at(c + leave[None]), look.samples_at(c + enter[None])  # both films'
     for name, vals in (("raster_rms_before", first), ("raster_rms_after", values)):
         look = PrintedSamples(design, grid, vals, transform, dev)
-        obs = look.at_part(c + leave[None]) * look.at_part(c + enter[None])
+        obs = look.values_at(where[0]) * look.values_at(where[1])
         if binary:
             obs = obs >= 0.5
         err = obs.astype(float) - ideal.astype(float)

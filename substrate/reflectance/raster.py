@@ -116,31 +116,48 @@ def _rows_between(dev: DeviceGrid, t: PageTransform, y_lo: float, y_hi: float) -
 def _stamp(out: np.ndarray, dev: DeviceGrid, t: PageTransform, grid: SampleGrid,
            values: np.ndarray, idx: np.ndarray, xc: np.ndarray, yc: float, ext: float,
            rows: np.ndarray, band2: float, caps_only: bool) -> None:
-    """Write the pixels of dimples ``idx`` (one lattice row at part y ``yc``) in ``rows``."""
-    if not len(rows):
+    """Write the pixels of dimples ``idx`` (one lattice row at part y ``yc``) in ``rows``.
+
+    Every column the row's squares and land bands can reach is taken at once: its part x,
+    the row's dimple nearest to it (a pixel on a square is nearest to that square's dimple,
+    the squares being narrower than the pitch) and its sample column; every device row its
+    sample row. A pixel on the nearest dimple's square takes its sample (over the cap only,
+    ``caps_only``); one off it within ``sqrt(band2)`` of that centre turns opaque land."""
+    if not len(rows) or not len(idx):
         return
     p, n, s, half = dev.pixel_mm, grid.samples, grid.pixel_mm, grid.diameter_mm / 2
     ly = (dev.page_mm[1] - (rows + 0.5) * p - t.by) / t.ay - yc  # (R,)
     ri = np.floor((half - ly) / s).astype(np.int64)
-    u_lo = np.minimum(t.ax * (xc - ext), t.ax * (xc + ext)) + t.bx
-    width = int(math.ceil(2 * ext * abs(t.ax) / p)) + 2
-    cols = np.ceil(u_lo / p - 0.5).astype(np.int64)[:, None] + np.arange(width)  # (B, S)
-    lx = ((cols + 0.5) * p - t.bx) / t.ax - xc[:, None]
+    u = t.ax * xc + t.bx
+    reach = ext * abs(t.ax)
+    c0 = max(int(math.ceil((u.min() - reach) / p - 0.5)), 0)
+    c1 = min(int(math.floor((u.max() + reach) / p - 0.5)) + 1, dev.cols)
+    if c1 <= c0:
+        return
+    x = ((np.arange(c0, c1) + 0.5) * p - t.bx) / t.ax  # part x of each column (C,)
+    order = np.argsort(xc, kind="stable")
+    xs = xc[order]
+    k = np.searchsorted(xs, x)
+    lo, hi = np.clip(k - 1, 0, len(xs) - 1), np.clip(k, 0, len(xs) - 1)
+    k = np.where(np.abs(xs[hi] - x) < np.abs(x - xs[lo]), hi, lo)
+    lx = x - xs[k]
     ci = np.floor((lx + half) / s).astype(np.int64)
-    in_sq = ((ri >= 0) & (ri < n))[None, :, None] & ((ci >= 0) & (ci < n))[:, None, :]
-    r2 = (lx * lx)[:, None, :] + (ly * ly)[None, :, None]
-    ok = ((cols >= 0) & (cols < dev.cols))[:, None, :]
-    sample = np.clip(ri, 0, n - 1)[None, :, None] * n + np.clip(ci, 0, n - 1)[:, None, :]
-    rr = np.broadcast_to(rows[None, :, None], r2.shape)
-    cc = np.broadcast_to(cols[:, None, :], r2.shape)
-    if not caps_only:
-        band = ok & ~in_sq & (r2 <= band2)
-        out[rr[band], cc[band]] = 0
-        w = ok & in_sq
+    dim = idx[order][k]
+    row_in = (ri >= 0) & (ri < n)
+    in_sq = row_in[:, None] & ((ci >= 0) & (ci < n))[None, :]  # (R, C)
+    sample = np.clip(ri, 0, n - 1)[:, None] * n + np.clip(ci, 0, n - 1)[None, :]
+    if caps_only:
+        w = in_sq & grid.inside.ravel()[sample]
     else:
-        w = ok & in_sq & grid.inside.ravel()[sample]
-    m = np.broadcast_to(idx[:, None, None], r2.shape)
-    out[rr[w], cc[w]] = values[m[w], sample[w]]
+        w = in_sq
+    vals = values.ravel().take(dim[None, :] * (n * n) + sample)
+    contiguous = rows[-1] - rows[0] + 1 == len(rows)
+    where = (slice(rows[0], rows[-1] + 1) if contiguous else rows, slice(c0, c1))
+    blk = out[where]
+    if not caps_only:
+        land = ~in_sq & (((lx * lx)[None, :] + (ly * ly)[:, None]) <= band2)
+        blk = np.where(land, np.uint8(0), blk)
+    out[where] = np.where(w, vals, blk)
 
 
 def film_image(design: Design, grid: SampleGrid, values: np.ndarray, t: PageTransform,
@@ -205,32 +222,61 @@ def layer_edges(art: Artwork) -> list[np.ndarray]:
     return out
 
 
+def _crossings(ylo: np.ndarray, yhi: np.ndarray, ys: np.ndarray, row0: int, dev: DeviceGrid
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(edge, row) pairs with ``ylo <= ys[row] < yhi``, in edge then row order: each edge's
+    rows found from its y range on the uniform row grid (one row of slack each side), then
+    the comparison made exactly."""
+    p, h, nr = dev.pixel_mm, dev.page_mm[1], len(ys)
+    i0 = np.clip(np.floor((h - yhi) / p - 0.5 - row0).astype(np.int64) - 1, 0, nr)
+    i1 = np.clip(np.ceil((h - ylo) / p - 0.5 - row0).astype(np.int64) + 2, 0, nr)
+    count = np.maximum(i1 - i0, 0)
+    ei = np.repeat(np.arange(len(ylo)), count)
+    ri = i0[ei] + np.arange(len(ei)) - np.repeat(np.cumsum(count) - count, count)
+    ok = (ylo[ei] <= ys[ri]) & (ys[ri] < yhi[ei])
+    return ei[ok], ri[ok]
+
+
 def artwork_dark(art: Artwork, dev: DeviceGrid, row0: int, row1: int,
                  edges: list[np.ndarray] | None = None) -> np.ndarray:
-    """Pixels (row1 - row0, cols) whose centre is inside the artwork (nonzero rule per layer)."""
+    """Pixels (row1 - row0, cols) whose centre is inside the artwork (nonzero rule per layer).
+
+    All rows of the band at once: every (edge, row centre) crossing, sorted by row and x,
+    the winding number summed along each row, and each inside span from one crossing to the
+    next filled through a difference array."""
     edges = layer_edges(art) if edges is None else edges
-    p = dev.pixel_mm
-    dark = np.zeros((row1 - row0, dev.cols), bool)
+    p, cols, nr = dev.pixel_mm, dev.cols, row1 - row0
+    dark = np.zeros((nr, cols), bool)
     _, ys = dev.centres(row0, row1)
     for e in edges:
         ylo, yhi = np.minimum(e[:, 1], e[:, 3]), np.maximum(e[:, 1], e[:, 3])
         sel = (yhi >= ys.min()) & (ylo <= ys.max())
         if not sel.any():
             continue
-        e = e[sel]
-        ylo, yhi = ylo[sel], yhi[sel]
+        e, ylo, yhi = e[sel], ylo[sel], yhi[sel]
         up = np.where(e[:, 3] > e[:, 1], 1, -1)
-        for i, yc in enumerate(ys):
-            hit = (ylo <= yc) & (yc < yhi)
-            if not hit.any():
-                continue
-            h = e[hit]
-            xc = h[:, 0] + (yc - h[:, 1]) * (h[:, 2] - h[:, 0]) / (h[:, 3] - h[:, 1])
-            order = np.argsort(xc, kind="stable")
-            xc, wind = xc[order], np.cumsum(up[hit][order])
-            inside = wind[:-1] != 0
-            a = np.ceil(xc[:-1][inside] / p - 0.5).astype(np.int64)
-            b = np.ceil(xc[1:][inside] / p - 0.5).astype(np.int64)
-            for j0, j1 in zip(np.clip(a, 0, dev.cols), np.clip(b, 0, dev.cols), strict=True):
-                dark[i, j0:j1] = True
+        ei, ri = _crossings(ylo, yhi, ys, row0, dev)
+        if not len(ei):
+            continue
+        h = e[ei]
+        xc = h[:, 0] + (ys[ri] - h[:, 1]) * (h[:, 2] - h[:, 0]) / (h[:, 3] - h[:, 1])
+        order = np.lexsort((xc, ri))  # by row, then x; stable as the edges come
+        xc, ri, wind = xc[order], ri[order], np.cumsum(up[ei][order])
+        first = np.r_[True, ri[1:] != ri[:-1]]
+        start = np.maximum.accumulate(np.where(first, np.arange(len(ri)), 0))
+        wind = wind - (wind[start] - up[ei][order][start])  # the winding within each row
+        span = (wind[:-1] != 0) & (ri[1:] == ri[:-1])
+        j0 = np.clip(np.ceil(xc[:-1][span] / p - 0.5).astype(np.int64), 0, cols)
+        j1 = np.clip(np.ceil(xc[1:][span] / p - 0.5).astype(np.int64), 0, cols)
+        r, keep = ri[:-1][span], j1 > j0
+        r, j0, j1 = r[keep], j0[keep], j1[keep]
+        if not len(r):
+            continue
+        rows, r = np.unique(r, return_inverse=True)  # only the rows and columns spanned
+        lo, width = int(j0.min()), int(j1.max() - j0.min()) + 1
+        size = len(rows) * width
+        diff = (np.bincount(r * width + j0 - lo, minlength=size)
+                - np.bincount(r * width + j1 - lo, minlength=size))
+        fill = np.cumsum(diff.reshape(len(rows), width), axis=1)[:, :-1] > 0
+        dark[rows, lo:lo + width - 1] |= fill
     return dark

@@ -210,15 +210,24 @@ def _cell_strips(design: Design) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.array(ys), np.array(ye), np.array(hw)
 
 
-def _sat_integral(sat: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Integral of the piecewise-constant image over [0, x] x [0, y] (pixel units): the
-    bilinear interpolation of its summed-area table, exact."""
-    h, w = sat.shape[0] - 1, sat.shape[1] - 1
+def _sat_corners(shape: tuple[int, int], x: np.ndarray, y: np.ndarray) -> tuple:
+    """Where ``x, y`` (pixel units) fall in a summed-area table of ``shape``: the lower
+    corner's indices and the bilinear weights (the same for every coefficient's table)."""
+    h, w = shape[0] - 1, shape[1] - 1
     x = np.clip(x, 0, w)
     y = np.clip(y, 0, h)
     i = np.minimum(np.floor(x).astype(np.int64), w - 1)
     j = np.minimum(np.floor(y).astype(np.int64), h - 1)
     fx, fy = x - i, y - j
+    return i, j, fx, fy
+
+
+def _sat_integral(sat: np.ndarray, corners: tuple) -> np.ndarray:
+    """Integral of the piecewise-constant image over [0, x] x [0, y] (pixel units): the
+    bilinear interpolation of its summed-area table ``sat`` (h + 1, w + 1, ...), exact."""
+    i, j, fx, fy = corners
+    if sat.ndim == 3:
+        fx, fy = fx[..., None], fy[..., None]
     s00, s01 = sat[j, i], sat[j, i + 1]
     s10, s11 = sat[j + 1, i], sat[j + 1, i + 1]
     return (s00 * (1 - fx) * (1 - fy) + s01 * fx * (1 - fy) + s10 * (1 - fx) * fy
@@ -241,17 +250,16 @@ def dimple_coefficients(rmap: ReflectanceMap, design: Design, placement: Placeme
     area_px = np.sum(2 * hw * (ye - ys)) / (s * s)
     on = ((np.clip(xb, 0, w) - np.clip(xa, 0, w)) * (np.clip(yb, 0, h) - np.clip(yt, 0, h)))
     coverage = on.sum(axis=1) / area_px
-    out = np.empty((len(c), 6))
-    for k in range(6):
-        sat = np.zeros((h + 1, w + 1))
-        np.cumsum(np.cumsum(rmap.coefficients[:, :, k], axis=0), axis=1, out=sat[1:, 1:])
-        total = (_sat_integral(sat, xb, yb) - _sat_integral(sat, xa, yb)
-                 - _sat_integral(sat, xb, yt) + _sat_integral(sat, xa, yt))
-        out[:, k] = total.sum(axis=1) / area_px
-    return out, coverage
+    sat = np.zeros((h + 1, w + 1, 6))
+    np.cumsum(np.cumsum(rmap.coefficients, axis=0), axis=1, out=sat[1:, 1:])
+    total = np.zeros((len(c), 6))
+    for x, y, sign in ((xb, yb, 1), (xa, yb, -1), (xb, yt, -1), (xa, yt, 1)):
+        total += sign * _sat_integral(sat, _sat_corners(sat.shape, x, y)).sum(axis=1)
+    return total / area_px, coverage
 
 
 def targets(coefficients: np.ndarray, directions: np.ndarray) -> np.ndarray:
     """Reflectance (M, J) of each dimple for each unit light vector (J, 3), clipped to [0, 1]."""
     b = basis(directions[:, 0], directions[:, 1])  # (J, 6)
-    return np.clip(coefficients @ b.T, 0.0, 1.0)
+    r = coefficients @ b.T
+    return np.minimum(np.maximum(r, 0.0, out=r), 1.0, out=r)
