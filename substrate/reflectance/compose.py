@@ -10,7 +10,14 @@ import numpy as np
 
 from ..model.design import Design
 from ..optics import Film
-from .flash import clamp_flashes, flash_bounds, group_bounds, reach_and_rules, upper_bound
+from .flash import (
+    clamp_flashes,
+    flash_bounds,
+    group_bounds,
+    quantize_within,
+    reach_and_rules,
+    upper_bound,
+)
 from .function import ReflectanceMap
 from .halftone import (
     BINARY,
@@ -152,7 +159,7 @@ def compose_film(design: Design, rmap: ReflectanceMap, *, halftone: str = "hex27
             full = _padded(ideal, model)
             log.extend(bounded_sweeps(t_ext, full, model, FLASH_SWEEPS,
                                       functools.partial(_ceiling, bound=bound, table=table)))
-            t = t_ext[:-1]
+            t = quantize_within(t_ext, bound, table)[:-1]  # film steps, within the rule
             e1 = halftone_error(t, full, model)
         values[a:b] = _u8(t)
         err0[a:b], err1[a:b] = e0, e1

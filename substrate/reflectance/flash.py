@@ -17,7 +17,10 @@ sub-direction and ``step`` one film step (1/255). One pass over the samples, low
 ``t_d`` where needed, establishes it (lowering a sample only loosens the others' rules).
 The grey sweeps then run again with each sample's step clipped to the largest value the
 rules allow it (:func:`upper_bound`): the film stays within them, and the error of the
-directions a sample touches being convex in it, the error never rises.
+directions a sample touches being convex in it, the error never rises. Last, the film is put
+in film steps (:func:`quantize_within`): to the nearest step, except where rounding up would
+break a rule, there the step under (rounding to the nearest alone let a real capture's coin
+show 1.1 steps over its target in one frame of 20).
 """
 
 from __future__ import annotations
@@ -32,7 +35,8 @@ from ..optics import Film, lighting_map
 from .sampling import SampleGrid, ink_offset, targets
 
 __all__ = ["FILM_STEP", "SUB", "MARGIN_PX", "Reach", "RuleTable", "entry_reach", "rule_table",
-           "flash_bounds", "group_bounds", "clamp_flashes", "upper_bound", "reach_and_rules"]
+           "flash_bounds", "group_bounds", "clamp_flashes", "upper_bound", "reach_and_rules",
+           "quantize_within"]
 
 #: one film step: an 8-bit grey level
 FILM_STEP = 1.0 / 255.0
@@ -217,3 +221,24 @@ def clamp_flashes(t_ext: np.ndarray, gbound: np.ndarray, table: RuleTable) -> in
         lowered += int(np.count_nonzero(new < t_ext[d]))
         t_ext[d] = new
     return lowered
+
+
+def quantize_within(t_ext: np.ndarray, gbound: np.ndarray, table: RuleTable) -> np.ndarray:
+    """The grey film ``t_ext`` (J + 1, M; the last row zero, every rule holding) in whole
+    film steps: each value to the nearest step, except that a value the nearest step would
+    round up stays one step under where going up would break a rule. From the film rounded
+    down (every rule holds: no value rose), each sample in turn is raised where the nearest
+    step is up and its rules, with the others as they then are, allow it; so every rule
+    holds at the end, and each value is within one step under its own, half a step over."""
+    scaled = t_ext * 255.0
+    q = np.floor(scaled + 1e-9) / 255.0
+    near = np.rint(scaled) / 255.0
+    free = table.count[: len(q) - 1] == 0
+    q[:-1][free] = near[:-1][free]
+    q[-1] = 0.0
+    for d in np.flatnonzero(table.count):
+        up = near[d] > q[d]
+        if up.any():
+            ok = up & (near[d] <= upper_bound(q, d, gbound, table) + 1e-12)
+            q[d] = np.where(ok, near[d], q[d])
+    return q
