@@ -113,6 +113,10 @@ def _lookup(film, xy: np.ndarray, cond: Conditions) -> np.ndarray:
     return t
 
 
+#: facet tilts traced at once (memory: a block of 32 tilts over 4000 dimples is 128k rays)
+TILT_BLOCK = 32
+
+
 def _tilts(cond: Conditions, count: int) -> np.ndarray:
     """(S, 2) facet tilts (rad): a fixed Gaussian sample (the centre alone when smooth)."""
     s = max(int(cond.supersamples), 1)
@@ -136,15 +140,18 @@ def _frame(design: Design, film, centres: np.ndarray, l: np.ndarray, v: np.ndarr
     vb = np.broadcast_to(v, l.shape)
     tf = (fresnel_transmittance(l[:, 2]) * fresnel_transmittance(vb[:, 2]) if cond.fresnel
           else 1.0)
-    for tx, ty in tilts:
-        n = h + tx * t1 + ty * t2
-        n /= np.linalg.norm(n, axis=1, keepdims=True)
+    for a in range(0, len(tilts), TILT_BLOCK):  # a block of tilts at a time: (B, M) arrays
+        tb = tilts[a:a + TILT_BLOCK]
+        n = h[None] + tb[:, 0, None, None] * t1[None] + tb[:, 1, None, None] * t2[None]
+        n /= np.linalg.norm(n, axis=-1, keepdims=True)
         s = np.array([0.0, 0.0, cap.center_offset_mm]) - cap.radius_mm * n
-        ok = ((np.hypot(s[:, 0], s[:, 1]) <= cap.rim_radius_mm + 1e-9) & (s[:, 2] <= 1e-9)
-              & _leaves(design, s, l) & _leaves(design, s, vb))
-        enter = centres + np.nan_to_num(s[:, :2] + ink_offset(s, l, ink))
-        leave = centres + np.nan_to_num(s[:, :2] + ink_offset(s, vb, ink))
-        out += np.where(ok, _lookup(film, enter, cond) * _lookup(film, leave, cond), 0.0)
+        lb, vbb = np.broadcast_to(l, s.shape), np.broadcast_to(vb, s.shape)
+        ok = ((np.hypot(s[..., 0], s[..., 1]) <= cap.rim_radius_mm + 1e-9)
+              & (s[..., 2] <= 1e-9) & _leaves(design, s, lb) & _leaves(design, s, vbb))
+        enter = centres + np.nan_to_num(s[..., :2] + ink_offset(s, lb, ink))
+        leave = centres + np.nan_to_num(s[..., :2] + ink_offset(s, vbb, ink))
+        for row in np.where(ok, _lookup(film, enter, cond) * _lookup(film, leave, cond), 0.0):
+            out += row  # tilt by tilt, in order
     return out / len(tilts) * tf
 
 
