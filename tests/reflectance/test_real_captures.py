@@ -15,6 +15,7 @@ capture).
 import io
 import json
 import math
+import os
 import struct
 from pathlib import Path
 
@@ -25,7 +26,9 @@ from PIL import Image
 from substrate.reflectance import read_ptm, read_reflectance
 from substrate.reflectance.rti import read_rti
 
-DATA = Path(__file__).parents[1] / "data" / "rti-captures"
+#: where the captures are: tests/data/rti-captures, or the folder SUBSTRATE_RTI_CAPTURES names
+DATA = Path(os.environ.get("SUBSTRATE_RTI_CAPTURES")
+            or Path(__file__).parents[1] / "data" / "rti-captures")
 TABLET = DATA / "ptm-viewer" / "tablet1.ptm"
 COIN = DATA / "openlime-coin"
 LUMA = np.array([0.2126, 0.7152, 0.0722])
