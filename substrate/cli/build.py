@@ -7,7 +7,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ..export import WRITERS
 from ..pipeline import BuildOptions, build
+from ..pipeline.options import large_help
 from .common import (
     EXIT_OK,
     add_design_args,
@@ -26,7 +28,8 @@ def register(sub: Any) -> None:
     add_design_args(p)
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default out/<name>)")
     p.add_argument("--polarity", choices=("master", "substrate", "both"), default="both")
-    p.add_argument("--formats", default="step,stl", help="comma list of step, stl")
+    p.add_argument("--formats", default=",".join(WRITERS),
+                   help=f"comma list of {', '.join(WRITERS)}")
     p.add_argument("--stl-tolerance-um", type=float, default=1.0, metavar="UM",
                    help="STL chordal tolerance, a guarantee (default 1 um)")
     p.add_argument("--stl-vertices", choices=("inscribed", "centred"), default="inscribed",
@@ -40,8 +43,7 @@ def register(sub: Any) -> None:
     p.add_argument("--gds-level-map", choices=("datatype", "layer"), default="datatype",
                    help="a level per datatype of layer 100 (default) or per layer 100 + k")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty output folder")
-    p.add_argument("--allow-large", action="store_true",
-                   help="build past the size caps (1,000,000 dimples, 8 GB STL, 4 GB STEP)")
+    p.add_argument("--allow-large", action="store_true", help=large_help())
     add_mask_args(p)
     add_reflectance_args(p)
     p.set_defaults(func=run)

@@ -10,7 +10,9 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import OptionError, OutputError
+from ..export import WRITERS
 from ..pipeline import BuildOptions
+from ..pipeline.options import large_help
 from ..pipeline.outdir import lock_folder
 from ..pipeline.tile_jobs import (
     INDEX_CSV,
@@ -42,11 +44,11 @@ def register(sub: Any) -> None:
     p.add_argument("--only", type=int, metavar="K",
                    help="build tile K only (tile ids count from 0, as the lines of jobs.txt)")
     p.add_argument("--polarity", choices=("master", "substrate", "both"), default="both")
-    p.add_argument("--formats", default="step,stl", help="comma list of step, stl")
+    p.add_argument("--formats", default=",".join(WRITERS),
+                   help=f"comma list of {', '.join(WRITERS)}")
     p.add_argument("--stl-tolerance-um", type=float, default=1.0, metavar="UM",
                    help="STL chordal tolerance, a guarantee (default 1 um)")
-    p.add_argument("--allow-large", action="store_true",
-                   help="build tiles past the size caps (1,000,000 dimples, 4 GB STEP)")
+    p.add_argument("--allow-large", action="store_true", help=large_help("build tiles"))
     p.add_argument("--force", action="store_true",
                    help="replace the tiles of another plan in DIR")
     p.set_defaults(func=run)
@@ -71,7 +73,7 @@ def job_lines(args: argparse.Namespace, out: Path, n: int) -> list[str]:
             "--out", str(out)]
     if args.polarity != "both":
         base += ["--polarity", args.polarity]
-    if args.formats != "step,stl":
+    if args.formats != ",".join(WRITERS):
         base += ["--formats", args.formats]
     if args.stl_tolerance_um != 1.0:
         base += ["--stl-tolerance-um", repr(args.stl_tolerance_um)]

@@ -26,11 +26,12 @@ from ..model.outline import Outline
 from ..model.polarity import Polarity
 from ..version import __version__
 from .features import Feature, Line, features_for, mirrored
+from .formats import CadFormat
 from .topology import Topology, topology
 
 log = logging.getLogger(__name__)
 
-__all__ = ["write_step", "step_text_blocks", "file_frame"]
+__all__ = ["FORMAT", "STEP_BYTES_PER_CAP", "write_step", "step_text_blocks", "file_frame"]
 
 _STAMP = "2000-01-01T00:00:00"  # fixed: the same design must give the same bytes
 #: entity lines per yielded block of text
@@ -415,3 +416,13 @@ def write_step(design: Design, path: str | Path, *, polarity: str | None = None,
             fh.write(chunk.encode("ascii"))
     log.info("wrote %s", path)
     return path, {}
+
+
+#: STEP text per cap (six rim arcs, its sphere, its share of the land faces), measured
+STEP_BYTES_PER_CAP = 3000
+
+FORMAT = CadFormat(
+    "step", write_step,
+    describe=lambda pol, o: f"{pol}: one closed solid, exact spherical faces (AP214, mm)",
+    progress=lambda d, pol, o: f"STEP {pol}: {d.dimple_count} caps",
+    estimate_bytes=lambda d, o: d.estimated_dimples * STEP_BYTES_PER_CAP, max_bytes=4e9)

@@ -31,12 +31,14 @@ from ..io import atomic_open
 from ..model.design import Design
 from ..model.polarity import Polarity
 from .features import Feature, features_for, mirrored
-from .stl_vertices import PLACEMENTS, centre_vertices, deviation_stats
+from .formats import CadFormat
+from .stl_vertices import PLACED, PLACEMENTS, centre_vertices, deviation_stats
 from .topology import topology
 
 log = logging.getLogger(__name__)
 
-__all__ = ["CapTemplate", "cap_template", "stl_header", "stl_records", "write_stl"]
+__all__ = ["FORMAT", "CapTemplate", "cap_template", "estimate_bytes", "stl_header",
+           "stl_records", "write_stl"]
 
 RECORD = np.dtype([("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])
 _CHUNK_TRIANGLES = 1 << 16  # records per write
@@ -579,3 +581,19 @@ def stl_records(design: Design, *, polarity: str, tolerance_mm: float,
         out[k : k + len(chunk)] = chunk
         k += len(chunk)
     return out, mesh.deviation_mm
+
+
+
+def estimate_bytes(design: Design, tolerance_mm: float) -> int:
+    """Bytes of one polarity's STL, from the cap template alone (before the lattice)."""
+    tpl = cap_template(design.cap.radius_mm, design.cap.half_angle_rad, tolerance_mm)
+    return 84 + 50 * design.estimated_dimples * (len(tpl.faces) + 2 * tpl.n_rim)
+
+
+FORMAT = CadFormat(
+    "stl", write_stl, describe=lambda pol, o: f"{pol}: binary STL, watertight, "
+    f"{PLACED[o.stl_vertices]}",
+    progress=lambda d, pol, o: f"STL {pol}: chordal tolerance {o.stl_tolerance_mm * 1e3:g} um",
+    kwargs=lambda o: {"tolerance_mm": o.stl_tolerance_mm, "vertices": o.stl_vertices},
+    check=lambda d, o: check_stl_tolerance(d, o.stl_tolerance_mm) and None,
+    estimate_bytes=lambda d, o: estimate_bytes(d, o.stl_tolerance_mm), max_bytes=8e9)

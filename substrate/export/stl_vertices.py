@@ -16,9 +16,12 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["PLACEMENTS", "deviation_stats", "centre_vertices"]
+__all__ = ["PLACEMENTS", "PLACED", "deviation_stats", "centre_vertices"]
 
 PLACEMENTS = ("inscribed", "centred")
+#: how a file's manifest entry says where its vertices are
+PLACED = {"inscribed": "vertices on the sphere",
+          "centred": "chordal error centred on the sphere (inspection reference)"}
 
 
 def _dunavant7() -> tuple[np.ndarray, np.ndarray]:

@@ -9,9 +9,9 @@ from registration.mask import MaskOptions
 from registration.panel_mask import artwork_for
 
 from ..errors import OptionError
+from ..export import WRITERS
 from ..export.gds_levels import DEFAULT_LEVELS, check_levels, check_levels_tolerance
 from ..export.heightmap import check_pixel_um
-from ..export.stl import cap_template, check_stl_tolerance
 from ..export.stl_vertices import PLACEMENTS
 from ..model.constants import TOL
 from ..model.design import Design
@@ -19,15 +19,40 @@ from ..model.polarity import POLARITIES, Polarity
 from ..model.route import check_route
 from ..reflectance.options import ReflectanceOptions
 
-__all__ = ["BuildOptions", "FORMATS", "LARGE"]
+__all__ = ["BuildOptions", "FORMATS", "LARGE", "estimate", "large_help",
+           "over_large"]
 
-#: CAD formats a build can write
-FORMATS = ("step", "stl")
+#: CAD formats a build can write (``--formats``): the registry's names, in its order
+FORMATS = tuple(WRITERS)
 #: a build larger than this is refused unless ``allow_large`` (``--allow-large``): an A4 sheet
-#: of 1.0 mm dimples is 61,000 dimples, a 2.4 GB STL per polarity and a 170 MB STEP
-LARGE = {"dimples": 1_000_000, "stl_bytes": 8e9, "step_bytes": 4e9}
-#: STEP text per cap (six rim arcs, its sphere, its share of the land faces), measured
-STEP_BYTES_PER_CAP = 3000
+#: of 1.0 mm dimples is 61,000 dimples, a 2.4 GB STL per polarity and a 170 MB STEP; the
+#: bytes of one file per format, from its :class:`~substrate.export.CadFormat`
+LARGE = {"dimples": 1_000_000, **{f"{n}_bytes": w.max_bytes for n, w in WRITERS.items()
+                                  if w.max_bytes is not None}}
+
+
+def large_help(what: str = "build") -> str:
+    """The ``--allow-large`` help, naming the caps of :data:`LARGE`."""
+    caps = [f"{LARGE['dimples']:,} dimples"] + [
+        f"{LARGE[k] / 1e9:g} GB {k[:-6].upper()}" for k in LARGE if k != "dimples"]
+    return f"{what} past the size caps ({', '.join(caps)})"
+
+
+def estimate(design: Design, options: object) -> dict[str, float]:
+    """Dimples, and bytes of one file of each CAD format (``<format>_bytes``) as ``options``
+    (a :class:`BuildOptions` or a tile job) would write it, before anything is built."""
+    return {"dimples": design.estimated_dimples,
+            **{f"{n}_bytes": w.estimate_bytes(design, options) for n, w in WRITERS.items()
+               if w.estimate_bytes is not None}}
+
+
+def over_large(estimate: dict[str, float], formats: frozenset[str]) -> str | None:
+    """The first cap of :data:`LARGE` the ``estimate`` (:meth:`BuildOptions.estimate`) of a
+    build writing ``formats`` exceeds, or None."""
+    for key, limit in LARGE.items():
+        if (key == "dimples" or key[:-6] in formats) and estimate[key] > limit:
+            return key
+    return None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -62,12 +87,12 @@ class BuildOptions:
             raise OptionError("polarities=() must name master, substrate or both")
         object.__setattr__(self, "polarities", pols)
         formats = frozenset(f.strip().lower() for f in self.formats)
-        bad = sorted(formats - set(FORMATS))
+        bad = sorted(formats - set(WRITERS))
         if bad:
-            raise OptionError(f"formats={','.join(bad)} must be among {','.join(FORMATS)}")
+            raise OptionError(f"formats={','.join(bad)} must be among {','.join(WRITERS)}")
         if not formats:
             raise OptionError(f"formats={','.join(self.formats)!r} must name at least one of "
-                              f"{', '.join(FORMATS)} (a build without CAD orders nothing)")
+                              f"{', '.join(WRITERS)} (a build without CAD orders nothing)")
         object.__setattr__(self, "formats", formats)
         if not (self.stl_tolerance_mm > 0):
             raise OptionError(f"stl-tolerance-um={self.stl_tolerance_mm * 1e3:g} must be > 0")
@@ -87,8 +112,8 @@ class BuildOptions:
                 f"{design.cap.sag_mm * 1e-2:.3g} um (1e-5 of the sag): finer meshes exceed "
                 "float32 STL"
             )
-        if "stl" in self.formats:
-            check_stl_tolerance(design, self.stl_tolerance_mm)
+        for name in self.formats:
+            WRITERS[name].check(design, self)
         check_pixel_um(design, self.heightmap_pixel_um)
         for pol in self.polarities:  # the master at its as-made scale
             k = design.order.scale(0) if pol == "master" else 1.0
@@ -101,13 +126,8 @@ class BuildOptions:
             self.reflectance.check(design, m.polarity, m.lattice)
 
     def estimate(self, design: Design) -> dict[str, float]:
-        """Dimples, and bytes of one STL and one STEP file, before anything is built."""
-        cap = design.cap
-        n = design.estimated_dimples
-        tpl = cap_template(cap.radius_mm, cap.half_angle_rad, self.stl_tolerance_mm)
-        triangles = n * (len(tpl.faces) + 2 * tpl.n_rim)  # caps and their land
-        return {"dimples": n, "stl_bytes": 84 + 50 * triangles,
-                "step_bytes": n * STEP_BYTES_PER_CAP}
+        """Dimples, and bytes of one file of each CAD format, before anything is built."""
+        return estimate(design, self)
 
     def _check_size(self, design: Design) -> None:
         sag_um = design.cap.sag_mm * 1e3
@@ -117,15 +137,14 @@ class BuildOptions:
         if self.allow_large:
             return
         est = self.estimate(design)  # before anything builds the lattice
-        wanted = {"dimples": True, "stl_bytes": "stl" in self.formats,
-                  "step_bytes": "step" in self.formats}
-        for key, limit in LARGE.items():
-            if wanted[key] and est[key] > limit:
-                what = (f"about {est[key]:,.0f} dimples" if key == "dimples"
-                        else f"a {key[:-6].upper()} of about {est[key] / 1e9:.3g} GB per polarity")
-                cap = f"{limit:,.0f}" if key == "dimples" else f"{limit / 1e9:g} GB"
-                raise OptionError(f"this build would write {what} (limit {cap}); pass "
-                                  "--allow-large to build it anyway, or split the sheet")
+        key = over_large(est, self.formats)
+        if key is not None:
+            limit = LARGE[key]
+            what = (f"about {est[key]:,.0f} dimples" if key == "dimples"
+                    else f"a {key[:-6].upper()} of about {est[key] / 1e9:.3g} GB per polarity")
+            cap = f"{limit:,.0f}" if key == "dimples" else f"{limit / 1e9:g} GB"
+            raise OptionError(f"this build would write {what} (limit {cap}); pass "
+                              "--allow-large to build it anyway, or split the sheet")
 
     @property
     def shown_polarity(self) -> str:

@@ -14,7 +14,7 @@ from registration.fiducials import fiducial_plan, place_fiducials
 from registration.mask import CSV_COLUMNS, fiducials_csv
 from registration.panel_mask import artwork_for
 
-from ..export import gds_levels, gridsag, heightmap, preview, sampling, spec_sheet
+from ..export import WRITERS, gds_levels, gridsag, heightmap, preview, sampling, spec_sheet
 from ..export.features import made_at
 from ..export.mask_template import DEFAULT_SAMPLES, FORMAT_VERSION, write_mask_template
 from ..export.profiles import (
@@ -24,9 +24,7 @@ from ..export.profiles import (
     reference_profile,
     write_reference_csv,
 )
-from ..export.step import write_step
 from ..export.step_cell import write_cell_step, write_instanced_step, write_lattice_table
-from ..export.stl import write_stl
 from ..io import atomic_write_text
 from ..optics import Film
 from ..reflectance import prepare, write_reflectance_film
@@ -56,24 +54,17 @@ def as_made(ctx: BuildContext, polarity: str):
 
 
 def stage_cad(ctx: BuildContext) -> None:
-    """STEP and STL of each polarity (roles ``<polarity>_step``, ``<polarity>_stl``)."""
+    """The CAD files of each polarity, one per format of :data:`substrate.export.WRITERS`
+    that ``--formats`` names (roles ``<polarity>_<format>``: ``master_step``, ...)."""
     o = ctx.options
     for pol in o.polarities:
         d, feats, facts = as_made(ctx, pol)
-        if "step" in o.formats:
-            ctx.progress(f"STEP {pol}: {ctx.design.dimple_count} caps")
-            p, _ = write_step(d, ctx.path(f"{ctx.stem}_{pol}.step"), polarity=pol,
-                              features=feats)
-            ctx.add(f"{pol}_step", p, f"{pol}: one closed solid, exact spherical faces (AP214, mm)",
-                    **facts)
-        if "stl" in o.formats:
-            ctx.progress(f"STL {pol}: chordal tolerance {o.stl_tolerance_mm * 1e3:g} um")
-            p, info = write_stl(d, ctx.path(f"{ctx.stem}_{pol}.stl"), polarity=pol,
-                                tolerance_mm=o.stl_tolerance_mm, features=feats,
-                                vertices=o.stl_vertices)
-            what = ("chordal error centred on the sphere (inspection reference)"
-                    if o.stl_vertices == "centred" else "vertices on the sphere")
-            ctx.add(f"{pol}_stl", p, f"{pol}: binary STL, watertight, {what}", **info, **facts)
+        for fmt in WRITERS.values():
+            if fmt.name not in o.formats:
+                continue
+            ctx.progress(fmt.progress(ctx.design, pol, o))
+            p, meta = fmt.write_for(d, ctx.path(fmt.file_name(ctx.stem, pol)), pol, feats, o)
+            ctx.add(fmt.role(pol), p, fmt.describe(pol, o), **meta, **facts)
 
 
 def stage_cad_forms(ctx: BuildContext) -> None:

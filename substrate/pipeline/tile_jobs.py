@@ -23,15 +23,14 @@ from typing import Any
 import numpy as np
 
 from ..errors import OptionError, OutputError, OutputExistsError
+from ..export import WRITERS
 from ..export.features import Feature, scaled
-from ..export.step import write_step
-from ..export.stl import write_stl
 from ..io import TEMP_SUFFIX, atomic_write_text, sha256_file
 from ..model.constants import TOL
 from ..model.design import Design
 from ..model.outline import Outline, scaled_spec
 from ..model.polarity import POLARITIES
-from .options import LARGE, STEP_BYTES_PER_CAP
+from .options import FORMATS, LARGE, estimate, over_large
 from .outdir import owned_tile_folder, shown_names
 from .tiles import Tile, TilePlan, check_tile_lattice, join_rule, tile_datums, tile_design
 
@@ -51,7 +50,7 @@ class TileJob:
     """What a tile job writes."""
 
     polarities: tuple[str, ...] = POLARITIES
-    formats: frozenset[str] = frozenset({"step", "stl"})
+    formats: frozenset[str] = frozenset(FORMATS)
     stl_tolerance_mm: float = TOL.stl_chord_mm
     stl_vertices: str = "inscribed"
     allow_large: bool = False
@@ -61,21 +60,21 @@ def _check_large(d: Design, job: TileJob) -> None:
     """The build-size guards of :data:`LARGE`, per tile."""
     if job.allow_large:
         return
-    n = d.estimated_dimples
-    step_bytes = n * STEP_BYTES_PER_CAP
-    if n > LARGE["dimples"] or ("step" in job.formats and step_bytes > LARGE["step_bytes"]):
-        raise OptionError(f"a tile would hold about {n:,.0f} dimples (limit "
-                          f"{LARGE['dimples']:,}); use a smaller --tile-size or --allow-large")
+    est = estimate(d, job)
+    key = over_large(est, job.formats)
+    if key is None:
+        return
+    what = (f"hold about {est[key]:,.0f} dimples (limit {LARGE[key]:,})" if key == "dimples"
+            else f"write a {key[:-6].upper()} of about {est[key] / 1e9:.3g} GB per polarity "
+                 f"(limit {LARGE[key] / 1e9:g} GB)")
+    raise OptionError(f"a tile would {what}; use a smaller --tile-size or --allow-large")
 
 
 # -- the files ---------------------------------------------------------------------------------
 def _tile_files(name: str, job: TileJob) -> dict[str, str]:
     """Role -> file name of what the job writes for the tile design ``name``."""
-    out = {}
-    for pol in job.polarities:
-        for fmt in ("step", "stl"):
-            if fmt in job.formats:
-                out[f"{pol}_{fmt}"] = f"{name}_{pol}.{fmt}"
+    out = {fmt.role(pol): fmt.file_name(name, pol)
+           for pol in job.polarities for fmt in WRITERS.values() if fmt.name in job.formats}
     out["dimple_centers_csv"] = f"{name}_dimple_centers.csv"
     return out
 
@@ -111,18 +110,15 @@ def _write_tile_files(d: Design, tile: Tile, job: TileJob, folder: Path) -> dict
     for pol in job.polarities:
         k = d.order.scale(0) if pol == "master" else 1.0
         dk, feats = made_at(d, tile, k)
-        if "step" in job.formats:
-            t0 = time.perf_counter()
-            write_step(dk, folder / files[f"{pol}_step"], polarity=pol, features=feats)
-            timings[f"{pol}_step"] = time.perf_counter() - t0
-        if "stl" in job.formats:
-            t0 = time.perf_counter()
-            _, meta = write_stl(dk, folder / files[f"{pol}_stl"], polarity=pol,
-                                tolerance_mm=job.stl_tolerance_mm, features=feats,
-                                vertices=job.stl_vertices)
-            timings[f"{pol}_stl"] = time.perf_counter() - t0
-            info[f"{pol}_stl"] = {key: v for key, v in meta.items()
-                                  if isinstance(v, (int, float, str))}
+        for fmt in WRITERS.values():
+            if fmt.name not in job.formats:
+                continue
+            role, t0 = fmt.role(pol), time.perf_counter()
+            _, meta = fmt.write_for(dk, folder / files[role], pol, feats, job)
+            timings[role] = time.perf_counter() - t0
+            if meta:
+                info[role] = {key: v for key, v in meta.items()
+                              if isinstance(v, (int, float, str))}
         if k != 1.0:
             info[f"{pol}_scale"] = k
     c = d.lattice.centers
