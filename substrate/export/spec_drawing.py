@@ -281,8 +281,8 @@ def _outline_labels(ax, design: Design, to_x, mirrored: bool) -> list:
     if feat:
         what = (f"flat {feat[1]:.4g} mm" if feat[0] == "flat"
                 else f"notch 90\u00b0, {feat[1]:g} mm deep")
-        if o.shape == "wafer":
-            what = "SEMI M1 " + what
+        if o.kind is not None and o.kind.standard:
+            what = f"{o.kind.standard} " + what
         labels.append((what, to_x(feat[2][0]), feat[2][1], "bottom"))
     for j, k in enumerate(design.keep_outs, 1):
         ring = spec_outline.ring(k, to_x, tol)
@@ -319,7 +319,7 @@ def _edge_datums(design: Design, to_x) -> list[tuple]:
     yb = feat[2][1] if feat and feat[0] == "flat" else 0.0
     xb = feat[2][0] + 0.3 * feat[1] if feat and feat[0] == "flat" else 0.7 * w
     xc = 0.0
-    yc = h / 2 if design.plate_outline.shape in ("round", "circle", "wafer") else 0.7 * h
+    yc = h / 2 if spec_outline.is_round(design.plate_outline) else 0.7 * h
     return [("", to_x(xb), yb, "bottom", "B"), ("", to_x(xc), yc,
                                                 "left" if to_x(xc) < w / 2 else "right", "C")]
 
@@ -414,8 +414,7 @@ def plan_view(fig, box: tuple[float, float, float, float], design: Design,
     labels += _section_line(ax, design, to_x, s, w) + _origin(
         ax, to_x, s, w, "bottom" if plain else ("left" if to_x(0.0) < w / 2 else "right"))
     _place_labels(ax, labels + outline_labels, w, h, s, band_pt / s)
-    if spec_outline.flat_of(design.plate_outline) or design.plate_outline.shape in (
-            "round", "circle", "wafer"):
+    if spec_outline.flat_of(design.plate_outline) or spec_outline.is_round(design.plate_outline):
         _round_dimensions(ax, design, s, band_pt)
         return s
     yd = -(band_pt + LABEL_PT * 1.3 + 8.0) / s

@@ -251,7 +251,7 @@ def _check_sheet(panel: Panel, bw: float, bh: float) -> None:
     if worst <= -b + TOL.length_mm:
         return
     x0, y0, x1, y1 = sheet.bbox
-    if sheet.shape in ("round", "wafer", "circle"):
+    if sheet.kind is not None and sheet.kind.round:
         need = 2 * (math.hypot(bw / 2, bh / 2) + b)
         size = f"a diameter of at least {need:.4g} mm"
     else:

@@ -28,7 +28,6 @@ from ..export.features import Feature, scaled
 from ..io import TEMP_SUFFIX, atomic_write_text, sha256_file
 from ..model.constants import TOL
 from ..model.design import Design
-from ..model.outline import Outline, scaled_spec
 from ..model.polarity import POLARITIES
 from .options import FORMATS, LARGE, estimate, over_large
 from .outdir import owned_tile_folder, shown_names
@@ -79,10 +78,6 @@ def _tile_files(name: str, job: TileJob) -> dict[str, str]:
     return out
 
 
-def _scaled_outline(o: Outline, k: float) -> Outline:
-    return Outline(o.shape, o.scaled(k).pieces, scaled_spec(o.spec, k))
-
-
 def made_at(d: Design, tile: Tile, k: float) -> tuple[Design, list[Feature]]:
     """A tile's design and features as made ``k`` times the design size (the master, for
     the shrinkage of the mouldings to come; see :meth:`Order.scale`), like
@@ -95,9 +90,8 @@ def made_at(d: Design, tile: Tile, k: float) -> tuple[Design, list[Feature]]:
     for n in ("dimple_diameter_mm", "pitch_mm", "base_thickness_mm", "fiducial_size_mm",
               "fiducial_height_mm", "pin_diameter_mm", "clearance_mm"):
         base[n] = getattr(d, n) * k
-    base.update(outline=_scaled_outline(d.outline, k),
-                field_outline=_scaled_outline(d.field_outline, k),
-                keep_outs=tuple(_scaled_outline(o, k) for o in d.keep_outs),
+    base.update(outline=d.outline.scaled(k), field_outline=d.field_outline.scaled(k),
+                keep_outs=tuple(o.scaled(k) for o in d.keep_outs),
                 lattice_origin_mm=tuple(v * k for v in d.lattice_origin_mm))
     return (Design.from_dict(base, source=f"tile {tile.id} at scale {k:g}"),
             [scaled(f, k) for f in tile.features])

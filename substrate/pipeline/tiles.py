@@ -333,20 +333,6 @@ def _check_tile_names(sheet: Design, last: Tile) -> None:
 
 
 # -- one tile as a design --------------------------------------------------------------------
-def _moved_spec(o: Outline, dx: float, dy: float) -> Outline:
-    """The outline moved, its design-file table moved with it."""
-    spec = dict(o.spec)
-    if "center_mm" in spec:
-        spec["center_mm"] = [spec["center_mm"][0] + dx, spec["center_mm"][1] + dy]
-    elif o.shape == "rectangle":
-        x, y = spec.get("origin_mm", [0.0, 0.0])
-        spec["origin_mm"] = [x + dx, y + dy]
-    elif "points_mm" in spec:
-        spec["points_mm"] = [[x + dx, y + dy] for x, y in spec["points_mm"]]
-    moved = o.translated(dx, dy)
-    return Outline(moved.shape, moved.pieces, spec)
-
-
 def _sheet_field(sheet: Design) -> tuple[Outline, float]:
     """The sheet's field outline and clearance as a tile sees them: the sheet less its
     margin (grown by the clearance, which the tile applies again) when it has none."""
@@ -369,7 +355,7 @@ def tile_design(plan: TilePlan, tile: Tile) -> Design:
     for k in sheet.keep_outs:
         x0, y0, x1, y1 = k.bbox
         if x1 + dx > -1 and y1 + dy > -1 and x0 + dx < w + 1 and y0 + dy < h + 1:
-            kos.append(_moved_spec(k, dx, dy))
+            kos.append(k.translated(dx, dy))
     base = sheet.to_dict()
     for key in ("size_mm", "rows", "columns", "outline", "field_outline", "keep_outs",
                 "lattice_origin_mm"):
@@ -377,7 +363,7 @@ def tile_design(plan: TilePlan, tile: Tile) -> Design:
     o = sheet.lattice.origin
     base.update(name=f"{sheet.name}-t{tile.row:03d}-{tile.column:03d}", outline=tile.outline,
                 margin_mm=0.0, fiducial_kind="none", pin_holes=False,
-                field_outline=_moved_spec(fo, dx, dy), keep_outs=tuple(kos),
+                field_outline=fo.translated(dx, dy), keep_outs=tuple(kos),
                 clearance_mm=clearance, lattice_origin_mm=(o[0] + dx, o[1] + dy))
     return Design.from_dict(base, source=f"tile {tile.id}")
 
