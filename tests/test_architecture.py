@@ -2,7 +2,6 @@
 the lint, and the size of modules and functions."""
 
 import ast
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -47,9 +46,10 @@ def test_module_and_function_sizes(path):
 
 
 def test_every_command_is_in_the_command_contract_and_the_command_table():
-    """A new ``substrate/cli/<command>.py`` must be a layer of the "Commands import
-    cli.common, never the dispatcher" contract (else it may import ``cli.build`` or
-    ``cli.main`` and ``lint-imports`` still passes) and an entry of ``COMMANDS``."""
+    """Every ``substrate/cli/<command>.py`` is held by the "Commands import cli.common"
+    contract without being listed (an independence contract over ``substrate.cli.*``: a new
+    command importing ``cli.build`` or ``cli.main`` fails ``lint-imports``) and is an entry
+    of ``COMMANDS``."""
     import pkgutil
 
     try:
@@ -61,15 +61,10 @@ def test_every_command_is_in_the_command_contract_and_the_command_table():
     modules = {m.name for m in pkgutil.iter_modules([str(cli)])} - {"main", "common", "__init__"}
     contracts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"][
         "contracts"]
-    (contract,) = [c for c in contracts
-                   if c["name"] == "Commands import cli.common, never the dispatcher"]
-    assert contract["containers"] == ["substrate.cli"]
-    top, *middle, bottom = contract["layers"]
-    assert (top, bottom) == ("main", "common")
-    in_contract = {name.strip() for layer in middle for name in re.split(r"[|:]", layer)}
-    assert in_contract == modules, (
-        f"pyproject.toml, the command contract: missing {sorted(modules - in_contract)}, "
-        f"unknown {sorted(in_contract - modules)}")
+    (contract,) = [c for c in contracts if c["name"].startswith("Commands import cli.common")]
+    assert contract["type"] == "independence" and contract["modules"] == ["substrate.cli.*"]
+    assert sorted(contract["ignored_imports"]) == ["substrate.cli.* -> substrate.cli.common",
+                                                   "substrate.cli.main -> substrate.cli.*"]
     # COMMANDS read from the source (importing cli.main loads every command: seconds)
     (table,) = [n.value for n in ast.parse((cli / "main.py").read_text()).body
                 if isinstance(n, ast.Assign)

@@ -105,7 +105,7 @@ def _reader(path: Path, head: bytes, size: int, is_text: bool) -> Reader | None:
     if is_text and size > len(head):
         for n in _TEXT_LOOK_AHEAD[1:]:
             more = read_head(path, n)[0]
-            for reader in (dektak, matrix, text, xyz):
+            for reader in (r for r in own if getattr(r, "reads_text", False)):
                 if reader.matches(path, more):
                     return reader
             if size <= n:

@@ -35,6 +35,8 @@ from .units import parse_unit, unit_factor_mm
 __all__ = ["format", "matches", "read"]
 
 format = "dektak-csv"
+#: a text table: looked at past the first bytes when its header is long
+reads_text = True
 
 #: rounded lateral column vs rebuilt grid: allowed misfit (samples) beyond its rounding
 LATERAL_MISFIT_STEPS = 0.25

@@ -32,6 +32,8 @@ from .units import unit_factor_mm
 __all__ = ["format", "matches", "read"]
 
 format = "matrix-text"
+#: a text table: looked at past the first bytes when its header is long
+reads_text = True
 
 #: fewest numbers in a row of a bare matrix (fewer is a column table)
 MIN_COLUMNS = 4

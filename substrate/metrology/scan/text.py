@@ -30,6 +30,8 @@ __all__ = ["Parsed", "Table", "complete_table", "decode_text", "format", "is_gri
            "parse_table", "read", "whole_lines"]
 
 format = "text"
+#: a text table: looked at past the first bytes when its header is long
+reads_text = True
 
 #: KLA P-series profilers scan at most 200 mm; a headerless x span beyond this is not mm
 MAX_STYLUS_SCAN_MM = 210.0

@@ -18,6 +18,8 @@ from .units import parse_unit, unit_factor_mm
 __all__ = ["format", "matches", "read"]
 
 format = "xyz-text"
+#: a text table: looked at past the first bytes when its header is long
+reads_text = True
 
 
 def matches(path: Path, raw: bytes) -> bool:
