@@ -27,75 +27,16 @@ from ..model.polarity import Polarity
 from ..version import __version__
 from .features import Feature, Line, features_for, mirrored
 from .formats import CadFormat
+from .part21 import STAMP, Part21Writer, point, real, refs
 from .topology import Topology, topology
 
 log = logging.getLogger(__name__)
 
-__all__ = ["FORMAT", "STEP_BYTES_PER_CAP", "write_step", "step_text_blocks", "file_frame"]
+__all__ = ["FORMAT", "STEP_BYTES_PER_CAP", "write_step", "step_text_blocks", "file_frame",
+           "axes_and_top_plane", "plate_faces"]
 
-_STAMP = "2000-01-01T00:00:00"  # fixed: the same design must give the same bytes
 #: entity lines per yielded block of text
 _BLOCK_LINES = 200_000
-
-
-def _f(values) -> list[str]:
-    """STEP REALs: fixed point, always with a decimal point (``1.`` , ``-0.25``)."""
-    return [("%.10f" % v).rstrip("0") for v in np.asarray(values, float).ravel()]
-
-
-def _pts(xyz: np.ndarray) -> list[str]:
-    s = _f(xyz)
-    return [f"({s[3 * i]},{s[3 * i + 1]},{s[3 * i + 2]})" for i in range(len(xyz))]
-
-
-def _pt(x: float, y: float, z: float) -> str:
-    return _pts(np.array([[x, y, z]]))[0]
-
-
-def _refs(ids) -> str:
-    ids = list(ids)
-    out = []
-    for j in range(0, len(ids), 12):  # keep lines short for picky readers
-        out.append(",".join(f"#{int(i)}" for i in ids[j : j + 12]))
-    return "(" + ",\n  ".join(out) + ")"
-
-
-class _Writer:
-    """Numbers entities in the order they are added."""
-
-    def __init__(self) -> None:
-        self.lines: list[str] = []
-        self.next = 1
-
-    def add(self, body: str) -> int:
-        i = self.next
-        self.lines.append(f"#{i}={body};")
-        self.next += 1
-        return i
-
-    def loop(self, items) -> int:
-        """An EDGE_LOOP of (edge id, forward) pairs, with its ORIENTED_EDGEs."""
-        ids = [self.add(f"ORIENTED_EDGE('',*,*,#{e},{'.T.' if fw else '.F.'})") for e, fw in items]
-        return self.add(f"EDGE_LOOP('',{_refs(ids)})")
-
-    def block(self, bodies: list[str]) -> np.ndarray:
-        """Add many entities; returns their ids."""
-        i0 = self.next
-        self.lines.extend(f"#{i0 + j}={b};" for j, b in enumerate(bodies))
-        self.next += len(bodies)
-        return np.arange(i0, self.next)
-
-    def points(self, xyz: np.ndarray) -> np.ndarray:
-        """CARTESIAN_POINTs of the rows of ``xyz``; returns their ids."""
-        return self.block([f"CARTESIAN_POINT('',{p})" for p in _pts(xyz)])
-
-    def vertices(self, point_ids) -> np.ndarray:
-        return self.block([f"VERTEX_POINT('',#{i})" for i in point_ids])
-
-    def face(self, loop: int, surface: int, same_sense: str = ".T.") -> int:
-        """An ADVANCED_FACE bounded by one outer loop."""
-        fb = self.add(f"FACE_OUTER_BOUND('',#{loop},.T.)")
-        return self.add(f"ADVANCED_FACE('',(#{fb}),#{surface},{same_sense})")
 
 
 @dataclass(frozen=True)
@@ -113,46 +54,46 @@ def _column(xy: np.ndarray, z: float) -> np.ndarray:
 
 
 # -- fiducial marks and pin holes -----------------------------------------------------------
-def _feature_outline_edges(W: _Writer, pieces, z: float, pp, vv, ax: _Axes) -> list[int]:
+def _feature_outline_edges(W: Part21Writer, pieces, z: float, pp, vv, ax: _Axes) -> list[int]:
     """The EDGE_CURVEs of a feature's outline at height ``z`` (points pp, vertices vv)."""
     m = len(pieces)
     out = []
     for j, pc in enumerate(pieces):
         if isinstance(pc, Line):
             d = np.subtract(pc.p1, pc.p0)
-            a, b = _f(d / np.hypot(*d))
+            a, b = real(d / np.hypot(*d))
             di = W.add(f"DIRECTION('',({a},{b},0.))")
             vec = W.add(f"VECTOR('',#{di},1.)")
             ln = W.add(f"LINE('',#{pp[j]},#{vec})")
         else:
-            c = W.add(f"CARTESIAN_POINT('',{_pt(pc.c[0], pc.c[1], z)})")
+            c = W.add(f"CARTESIAN_POINT('',{point(pc.c[0], pc.c[1], z)})")
             pl = W.add(f"AXIS2_PLACEMENT_3D('',#{c},#{ax.z},#{ax.x})")
-            ln = W.add(f"CIRCLE('',#{pl},{_f([pc.r])[0]})")
+            ln = W.add(f"CIRCLE('',#{pl},{real([pc.r])[0]})")
         out.append(W.add(f"EDGE_CURVE('',#{vv[j]},#{vv[(j + 1) % m]},#{ln},.T.)"))
     return out
 
 
-def _feature_wall_surface(W: _Writer, pc, p_start: int, z0: float, ax: _Axes) -> int:
+def _feature_wall_surface(W: Part21Writer, pc, p_start: int, z0: float, ax: _Axes) -> int:
     """The PLANE (line piece, through its start point) or CYLINDRICAL_SURFACE (arc piece)
     of one wall of a feature."""
     if isinstance(pc, Line):
         d = np.subtract(pc.p1, pc.p0)
         d = d / np.hypot(*d)
-        nx, ny = _f([d[1], -d[0]])
-        ddx, ddy = _f(d)
+        nx, ny = real([d[1], -d[0]])
+        ddx, ddy = real(d)
         n_id = W.add(f"DIRECTION('',({nx},{ny},0.))")
         r_id = W.add(f"DIRECTION('',({ddx},{ddy},0.))")
         pl = W.add(f"AXIS2_PLACEMENT_3D('',#{p_start},#{n_id},#{r_id})")
         return W.add(f"PLANE('',#{pl})")
     am = 0.5 * (pc.a0 + pc.a1) + np.pi  # seam opposite the arc
-    rx, ry = _f([np.cos(am), np.sin(am)])
+    rx, ry = real([np.cos(am), np.sin(am)])
     r_id = W.add(f"DIRECTION('',({rx},{ry},0.))")
-    c = W.add(f"CARTESIAN_POINT('',{_pt(pc.c[0], pc.c[1], z0)})")
+    c = W.add(f"CARTESIAN_POINT('',{point(pc.c[0], pc.c[1], z0)})")
     pl = W.add(f"AXIS2_PLACEMENT_3D('',#{c},#{ax.z},#{r_id})")
-    return W.add(f"CYLINDRICAL_SURFACE('',#{pl},{_f([pc.r])[0]})")
+    return W.add(f"CYLINDRICAL_SURFACE('',#{pl},{real([pc.r])[0]})")
 
 
-def _feature_entities(W: _Writer, f: Feature, t: float, polarity: str, ax: _Axes
+def _feature_entities(W: Part21Writer, f: Feature, t: float, polarity: str, ax: _Axes
                       ) -> tuple[int, int | None, list[int]]:
     """Entities of one extrusion feature; returns (border loop, bottom loop or None, faces)."""
     z1 = f.z1(t, polarity)
@@ -161,7 +102,7 @@ def _feature_entities(W: _Writer, f: Feature, t: float, polarity: str, ax: _Axes
     border_loop = W.loop([(e0[j], False) for j in reversed(range(m))])
     if f.kind == "hole":
         return border_loop, W.loop([(e1[j], True) for j in range(m)]), faces
-    o = W.add(f"CARTESIAN_POINT('',(0.,0.,{_f([z1])[0]}))")
+    o = W.add(f"CARTESIAN_POINT('',(0.,0.,{real([z1])[0]}))")
     pl = W.add(f"AXIS2_PLACEMENT_3D('',#{o},#{ax.z},#{ax.x})")
     plane = W.add(f"PLANE('',#{pl})")
     faces.append(W.face(W.loop([(e1[j], True) for j in range(m)]), plane))
@@ -169,16 +110,16 @@ def _feature_entities(W: _Writer, f: Feature, t: float, polarity: str, ax: _Axes
 
 
 # -- caps and land ------------------------------------------------------------------------
-def _axes_and_top_plane(W: _Writer, t: float) -> tuple[_Axes, int]:
+def axes_and_top_plane(W: Part21Writer, t: float) -> tuple[_Axes, int]:
     """The shared directions and the PLANE of the plate top."""
     ax = _Axes(z=W.add("DIRECTION('',(0.,0.,1.))"), x=W.add("DIRECTION('',(1.,0.,0.))"),
                mz=W.add("DIRECTION('',(0.,0.,-1.))"))
-    o_top = W.add(f"CARTESIAN_POINT('',(0.,0.,{_f([t])[0]}))")
+    o_top = W.add(f"CARTESIAN_POINT('',(0.,0.,{real([t])[0]}))")
     top_ax = W.add(f"AXIS2_PLACEMENT_3D('',#{o_top},#{ax.z},#{ax.x})")
     return ax, W.add(f"PLANE('',#{top_ax})")
 
 
-def _cap_surfaces(W: _Writer, design: Design, topo: Topology, polarity: str, ax: _Axes
+def _cap_surfaces(W: Part21Writer, design: Design, topo: Topology, polarity: str, ax: _Axes
                   ) -> tuple[np.ndarray, np.ndarray]:
     """Per dimple: its SPHERICAL_SURFACE and its rim CIRCLE."""
     cap = design.cap
@@ -193,14 +134,14 @@ def _cap_surfaces(W: _Writer, design: Design, topo: Topology, polarity: str, ax:
     seam = ax.mz if polarity == "master" else ax.z
     sph_ax = W.block([f"AXIS2_PLACEMENT_3D('',#{i},#{ax.x},#{seam})" for i in sph_c])
     rim_ax = W.block([f"AXIS2_PLACEMENT_3D('',#{i},#{ax.z},#{ax.x})" for i in rim_c])
-    R = _f([cap.radius_mm])[0]
-    r = _f([cap.rim_radius_mm])[0]
+    R = real([cap.radius_mm])[0]
+    r = real([cap.rim_radius_mm])[0]
     sph = W.block([f"SPHERICAL_SURFACE('',#{i},{R})" for i in sph_ax])
     circ = W.block([f"CIRCLE('',#{i},{r})" for i in rim_ax])
     return sph, circ
 
 
-def _lattice_edges(W: _Writer, topo: Topology, p_ids: np.ndarray, vp_ids: np.ndarray,
+def _lattice_edges(W: Part21Writer, topo: Topology, p_ids: np.ndarray, vp_ids: np.ndarray,
                    circ: np.ndarray) -> np.ndarray:
     """EDGE_CURVEs in topology edge order: the rim arcs, then the segments between rims."""
     v0, v1 = topo.edge_vertices()
@@ -213,7 +154,7 @@ def _lattice_edges(W: _Writer, topo: Topology, p_ids: np.ndarray, vp_ids: np.nda
     if not topo.n_segments:
         return e_arc
     seg_dirs = W.block([
-        f"DIRECTION('',({d[0]},{d[1]},0.))" for d in (_f(topo.directions[k]) for k in range(3))
+        f"DIRECTION('',({d[0]},{d[1]},0.))" for d in (real(topo.directions[k]) for k in range(3))
     ])
     seg_vec = W.block([f"VECTOR('',#{i},1.)" for i in seg_dirs])
     lines = W.block([
@@ -226,21 +167,21 @@ def _lattice_edges(W: _Writer, topo: Topology, p_ids: np.ndarray, vp_ids: np.nda
     return np.concatenate([e_arc, e_seg])
 
 
-def _faces_from_loops(W: _Writer, edge_ids: np.ndarray, edges: np.ndarray, fwd: np.ndarray,
+def _faces_from_loops(W: Part21Writer, edge_ids: np.ndarray, edges: np.ndarray, fwd: np.ndarray,
                       per: int, surf, same_sense: str) -> np.ndarray:
     """ADVANCED_FACEs of loops of ``per`` edges each (edge numbers and senses, row-wise)."""
     oe = W.block([
         f"ORIENTED_EDGE('',*,*,#{edge_ids[e]},{'.T.' if f else '.F.'})"
         for e, f in zip(np.ravel(edges), np.ravel(fwd), strict=True)
     ])
-    loops = W.block([f"EDGE_LOOP('',{_refs(g)})" for g in oe.reshape(-1, per)])
+    loops = W.block([f"EDGE_LOOP('',{refs(g)})" for g in oe.reshape(-1, per)])
     bounds = W.block([f"FACE_OUTER_BOUND('',#{lp},.T.)" for lp in loops])
     surfs = np.broadcast_to(np.asarray(surf), (len(bounds),))
     return W.block([f"ADVANCED_FACE('',(#{b}),#{s},{same_sense})"
                     for b, s in zip(bounds, surfs, strict=True)])
 
 
-def _lattice_faces(W: _Writer, design: Design, topo: Topology, polarity: str, ax: _Axes,
+def _lattice_faces(W: Part21Writer, design: Design, topo: Topology, polarity: str, ax: _Axes,
                    top_plane: int) -> tuple[np.ndarray, np.ndarray]:
     """Rim vertices, caps and land triangles; returns (edge ids, faces)."""
     t = design.base_thickness_mm
@@ -261,7 +202,7 @@ def _lattice_faces(W: _Writer, design: Design, topo: Topology, polarity: str, ax
 
 
 # -- the plate ------------------------------------------------------------------------------
-def _prism(W: _Writer, pieces, z0: float, z1: float, ax: _Axes
+def _prism(W: Part21Writer, pieces, z0: float, z1: float, ax: _Axes
            ) -> tuple[list[int], list[int], list[int]]:
     """The walls of an outline (counter-clockwise pieces) extruded from ``z0`` to ``z1``:
     facing out of the outline when ``z1 > z0`` (a plate, a boss), into it otherwise (a
@@ -286,7 +227,7 @@ def _prism(W: _Writer, pieces, z0: float, z1: float, ax: _Axes
     return e0, e1, faces
 
 
-def _plate_faces(W: _Writer, design: Design, topo: Topology, edge_ids: np.ndarray,
+def plate_faces(W: Part21Writer, design: Design, topo: Topology, edge_ids: np.ndarray,
                  feats: list[Feature], polarity: str, ax: _Axes, top_plane: int,
                  outline: Outline) -> list[int]:
     """The border faces (the plate face and any islands in lattice holes, with the features),
@@ -311,13 +252,13 @@ def _plate_faces(W: _Writer, design: Design, topo: Topology, edge_ids: np.ndarra
         bounds = [W.add(f"FACE_OUTER_BOUND('',#{lp},.T.)")]
         bounds += [W.add(f"FACE_BOUND('',#{loop_ids[j]},.T.)") for j in holes]
         bounds += [W.add(f"FACE_BOUND('',#{feat_loops[m]},.T.)") for m in members]
-        border.append(W.add(f"ADVANCED_FACE('',{_refs(bounds)},#{top_plane},.T.)"))
+        border.append(W.add(f"ADVANCED_FACE('',{refs(bounds)},#{top_plane},.T.)"))
     o = W.add("CARTESIAN_POINT('',(0.,0.,0.))")
     bottom_ax = W.add(f"AXIS2_PLACEMENT_3D('',#{o},#{ax.mz},#{ax.x})")
     bottom_pl = W.add(f"PLANE('',#{bottom_ax})")
     bl = W.loop([(e, False) for e in reversed(e_bot)])
     bottom_b = W.add(f"FACE_OUTER_BOUND('',#{bl},.T.)")
-    bottom = W.add(f"ADVANCED_FACE('',{_refs([bottom_b, *bottom_holes])},#{bottom_pl},.T.)")
+    bottom = W.add(f"ADVANCED_FACE('',{refs([bottom_b, *bottom_holes])},#{bottom_pl},.T.)")
     return [*border, bottom, *walls, *feat_faces]
 
 
@@ -334,7 +275,7 @@ def file_frame(design: Design, polarity: str) -> str:
             "lower-left corner of the plate, x right, y up, mm")
 
 
-def _product(W: _Writer, name: str, solid: int, ax: _Axes, description: str = "") -> None:
+def _product(W: Part21Writer, name: str, solid: int, ax: _Axes, description: str = "") -> None:
     """Placement, units, representation context and the AP214 product structure."""
     o = W.add("CARTESIAN_POINT('',(0.,0.,0.))")
     ax0 = W.add(f"AXIS2_PLACEMENT_3D('',#{o},#{ax.z},#{ax.x})")
@@ -368,7 +309,7 @@ def _header(design: Design, polarity: str, n: int) -> str:
     return (
         "ISO-10303-21;\nHEADER;\n"
         f"FILE_DESCRIPTION(('{desc}','{file_frame(design, polarity)}'),'2;1');\n"
-        f"FILE_NAME('{design.name}_{polarity}.step','{_STAMP}',('substrate'),(''),"
+        f"FILE_NAME('{design.name}_{polarity}.step','{STAMP}',('substrate'),(''),"
         f"'substrate {__version__}','substrate {__version__}','');\n"
         "FILE_SCHEMA(('AUTOMOTIVE_DESIGN { 1 0 10303 214 1 1 1 1 }'));\nENDSEC;\nDATA;\n"
     )
@@ -384,13 +325,13 @@ def step_text_blocks(design: Design, polarity: str, features: list[Feature] | No
     if mirror:
         feats = [mirrored(f, design.size_mm[0]) for f in feats]
         outline = outline.mirrored_x(design.size_mm[0])
-    W = _Writer()
-    ax, top_plane = _axes_and_top_plane(W, design.base_thickness_mm)
+    W = Part21Writer()
+    ax, top_plane = axes_and_top_plane(W, design.base_thickness_mm)
     edge_ids, lattice_faces = _lattice_faces(W, design, topo, polarity, ax, top_plane)
-    plate_faces = _plate_faces(W, design, topo, edge_ids, feats, polarity, ax, top_plane,
-                               outline)
-    all_faces = np.concatenate([lattice_faces, plate_faces]).astype(np.int64)
-    shell = W.add(f"CLOSED_SHELL('',{_refs(all_faces)})")
+    plate_ids = plate_faces(W, design, topo, edge_ids, feats, polarity, ax, top_plane,
+                            outline)
+    all_faces = np.concatenate([lattice_faces, plate_ids]).astype(np.int64)
+    shell = W.add(f"CLOSED_SHELL('',{refs(all_faces)})")
     name = f"{design.name}_{polarity}"
     solid = W.add(f"MANIFOLD_SOLID_BREP('{name}',#{shell})")
     _product(W, name, solid, ax, file_frame(design, polarity))

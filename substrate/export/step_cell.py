@@ -39,16 +39,8 @@ from ..io import atomic_open, atomic_write_text
 from ..model.design import Design
 from ..version import __version__ as _version
 from .features import Feature, features_for, mirrored
-from .step import (
-    _STAMP,
-    _axes_and_top_plane,
-    _f,
-    _plate_faces,
-    _pt,
-    _refs,
-    _Writer,
-    file_frame,
-)
+from .part21 import STAMP, Part21Writer, point, real, refs
+from .step import axes_and_top_plane, file_frame, plate_faces
 
 __all__ = ["write_cell_step", "write_instanced_step", "write_lattice_table", "master_sites",
            "rows_of", "DIRECT_OCCURRENCES"]
@@ -59,20 +51,20 @@ def master_sites(design: Design) -> np.ndarray:
     return design.lattice.mirrored_x(design.size_mm[0]).centers  # type: ignore[index]
 
 
-def _cap_solid(W: _Writer, design: Design, ax) -> int:
+def _cap_solid(W: Part21Writer, design: Design, ax) -> int:
     """A cap on its rim disc, rim centre at the origin: two faces sharing one circle edge."""
     cap = design.cap
     r, R, h = cap.rim_radius_mm, cap.radius_mm, cap.sag_mm
     o = W.add("CARTESIAN_POINT('',(0.,0.,0.))")
-    p0 = W.add(f"CARTESIAN_POINT('',{_pt(r, 0.0, 0.0)})")
+    p0 = W.add(f"CARTESIAN_POINT('',{point(r, 0.0, 0.0)})")
     v0 = W.add(f"VERTEX_POINT('',#{p0})")
     rim_ax = W.add(f"AXIS2_PLACEMENT_3D('',#{o},#{ax.z},#{ax.x})")
-    circle = W.add(f"CIRCLE('',#{rim_ax},{_f([r])[0]})")
+    circle = W.add(f"CIRCLE('',#{rim_ax},{real([r])[0]})")
     edge = W.add(f"EDGE_CURVE('',#{v0},#{v0},#{circle},.T.)")
-    c = W.add(f"CARTESIAN_POINT('',{_pt(0.0, 0.0, h - R)})")
+    c = W.add(f"CARTESIAN_POINT('',{point(0.0, 0.0, h - R)})")
     # as in the plate's solid: sphere axis horizontal, seam away from the cap
     sph_ax = W.add(f"AXIS2_PLACEMENT_3D('',#{c},#{ax.x},#{ax.mz})")
-    sphere = W.add(f"SPHERICAL_SURFACE('',#{sph_ax},{_f([R])[0]})")
+    sphere = W.add(f"SPHERICAL_SURFACE('',#{sph_ax},{real([R])[0]})")
     top = W.face(W.loop([(edge, True)]), sphere, ".T.")
     base_ax = W.add(f"AXIS2_PLACEMENT_3D('',#{o},#{ax.mz},#{ax.x})")
     base = W.face(W.loop([(edge, False)]), W.add(f"PLANE('',#{base_ax})"), ".T.")
@@ -80,22 +72,22 @@ def _cap_solid(W: _Writer, design: Design, ax) -> int:
     return W.add(f"MANIFOLD_SOLID_BREP('cap',#{shell})")
 
 
-def _plate_solid(W: _Writer, design: Design, feats: list[Feature], ax, top_plane: int) -> int:
+def _plate_solid(W: Part21Writer, design: Design, feats: list[Feature], ax, top_plane: int) -> int:
     """The plate with its marks and pin holes, without caps (the border face is the whole
     plate top)."""
     no_caps = SimpleNamespace(border_loops=[],
                               border_regions=lambda pts: [(None, [], list(range(len(pts))))])
     outline = design.plate_outline.mirrored_x(design.size_mm[0])  # type: ignore[index]
-    faces = _plate_faces(W, design, no_caps, np.zeros(0, np.int64), feats, "master", ax,
+    faces = plate_faces(W, design, no_caps, np.zeros(0, np.int64), feats, "master", ax,
                          top_plane, outline)
-    shell = W.add(f"CLOSED_SHELL('',{_refs(faces)})")
+    shell = W.add(f"CLOSED_SHELL('',{refs(faces)})")
     return W.add(f"MANIFOLD_SOLID_BREP('plate',#{shell})")
 
 
 class _Context:
     """Units, contexts and the entities every product shares."""
 
-    def __init__(self, W: _Writer):
+    def __init__(self, W: Part21Writer):
         u_len = W.add("( LENGTH_UNIT() NAMED_UNIT(*) SI_UNIT(.MILLI.,.METRE.) )")
         u_ang = W.add("( NAMED_UNIT(*) PLANE_ANGLE_UNIT() SI_UNIT($,.RADIAN.) )")
         u_sr = W.add("( NAMED_UNIT(*) SI_UNIT($,.STERADIAN.) SOLID_ANGLE_UNIT() )")
@@ -113,10 +105,10 @@ class _Context:
         self.pc = W.add(f"PRODUCT_CONTEXT('',#{self.app},'mechanical')")
         self.pdc = W.add(f"PRODUCT_DEFINITION_CONTEXT('part definition',#{self.app},'design')")
 
-    def product(self, W: _Writer, name: str, items: list[int], kind: str,
+    def product(self, W: Part21Writer, name: str, items: list[int], kind: str,
                 description: str = "") -> tuple[int, int]:
         """A product whose shape is ``items``; returns (product definition, representation)."""
-        rep = W.add(f"{kind}('{name}',{_refs(items)},#{self.ctx})")
+        rep = W.add(f"{kind}('{name}',{refs(items)},#{self.ctx})")
         prod = W.add(f"PRODUCT('{name}','{name}','{description}',(#{self.pc}))")
         pdf = W.add(f"PRODUCT_DEFINITION_FORMATION('','',#{prod})")
         pd = W.add(f"PRODUCT_DEFINITION('design','',#{pdf},#{self.pdc})")
@@ -135,10 +127,10 @@ CELL_FRAME = ("cell frame: rim centre at the origin, rim on z = 0, apex on +z, m
               "symmetric: mirroring leaves it unchanged)")
 
 
-def _file(W: _Writer, design: Design, what: str, name: str, frame: str) -> str:
+def _file(W: Part21Writer, design: Design, what: str, name: str, frame: str) -> str:
     head = ("ISO-10303-21;\nHEADER;\n"
             f"FILE_DESCRIPTION(('{what} of {design.name}','{frame}'),'2;1');\n"
-            f"FILE_NAME('{name}','{_STAMP}',('substrate'),(''),'substrate {_version}',"
+            f"FILE_NAME('{name}','{STAMP}',('substrate'),(''),'substrate {_version}',"
             f"'substrate {_version}','');\n"
             "FILE_SCHEMA(('AUTOMOTIVE_DESIGN { 1 0 10303 214 1 1 1 1 }'));\nENDSEC;\nDATA;\n")
     return head + "\n".join(W.lines) + "\nENDSEC;\nEND-ISO-10303-21;\n"
@@ -147,8 +139,8 @@ def _file(W: _Writer, design: Design, what: str, name: str, frame: str) -> str:
 def write_cell_step(design: Design, path: str | Path) -> tuple[Path, dict[str, Any]]:
     """The unit cell: one cap of the master as a closed solid in its own frame."""
     path = Path(path)
-    W = _Writer()
-    ax, _ = _axes_and_top_plane(W, 0.0)
+    W = Part21Writer()
+    ax, _ = axes_and_top_plane(W, 0.0)
     solid = _cap_solid(W, design, ax)
     ctx = _Context(W)
     o = W.add("CARTESIAN_POINT('',(0.,0.,0.))")
@@ -208,9 +200,9 @@ def write_instanced_step(design: Design, path: str | Path,
     """The master as an assembly: the plate (with its marks) and one cap part placed on every
     lattice site through row sub-assemblies (see the module doc)."""
     path = Path(path)
-    W = _Writer()
+    W = Part21Writer()
     t = design.base_thickness_mm
-    ax, top_plane = _axes_and_top_plane(W, t)
+    ax, top_plane = axes_and_top_plane(W, t)
     feats = features_for(design) if features is None else features
     feats = [mirrored(f, design.size_mm[0]) for f in feats]  # type: ignore[index]
     plate = _plate_solid(W, design, feats, ax, top_plane)
@@ -263,8 +255,8 @@ def write_instanced_step(design: Design, path: str | Path,
                   "frame": "master file frame: mirrored, x = plate width - x_part"}
 
 
-def _runs(W: _Writer, ctx: _Context, uses: _Occurrences, cap_part: tuple[int, int], origin: int,
-          longest: int, step: np.ndarray, ax) -> list[tuple[int, int]]:
+def _runs(W: Part21Writer, ctx: _Context, uses: _Occurrences, cap_part: tuple[int, int],
+          origin: int, longest: int, step: np.ndarray, ax) -> list[tuple[int, int]]:
     """Products of 2**k caps in a row (k = 0 is the cap itself), each two of the one before:
     a row of n caps is then one run per binary digit of n, so a sheet with many row lengths
     (a wafer: 80) needs hundreds of occurrences, not one per cap of each row length (OCC's
@@ -279,9 +271,9 @@ def _runs(W: _Writer, ctx: _Context, uses: _Occurrences, cap_part: tuple[int, in
     return runs
 
 
-def _placements(W: _Writer, xy: np.ndarray, z: float, ax) -> list[int]:
+def _placements(W: Part21Writer, xy: np.ndarray, z: float, ax) -> list[int]:
     """AXIS2_PLACEMENT_3Ds (unrotated) at the points ``xy`` at height ``z``."""
-    pts = W.block([f"CARTESIAN_POINT('',{_pt(x, y, z)})" for x, y in xy])
+    pts = W.block([f"CARTESIAN_POINT('',{point(x, y, z)})" for x, y in xy])
     return W.block([f"AXIS2_PLACEMENT_3D('',#{p},#{ax.z},#{ax.x})" for p in pts]).tolist()
 
 
@@ -289,7 +281,7 @@ class _Occurrences:
     """NEXT_ASSEMBLY_USAGE_OCCURRENCEs with their placing CONTEXT_DEPENDENT_SHAPE_
     REPRESENTATIONs, numbered through the file (the pattern of OCC's assembly writer)."""
 
-    def __init__(self, W: _Writer, origin: int):
+    def __init__(self, W: Part21Writer, origin: int):
         self.W, self.origin, self.count = W, origin, 0
 
     def add(self, parent: tuple[int, int], child: tuple[int, int], places: list[int],
