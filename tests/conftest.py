@@ -2,21 +2,19 @@
 (R = (d/2) / sin(t/2), h = R (1 - cos(t/2)), cap volume pi h^2 (3R - h) / 3), the command
 line run in a subprocess, and the small design and the package its stages build."""
 
-import math
 import os
 import subprocess
 import sys
 
 import pytest
+from cap_oracle import cap
 
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 
 
 def _analytic_cap(d_mm: float, theta_deg: float = 70.0) -> tuple[float, float, float]:
-    half = math.radians(theta_deg) / 2
-    R = d_mm / 2 / math.sin(half)
-    h = R * (1 - math.cos(half))
-    return R, h, math.pi * h * h * (3 * R - h) / 3
+    c = cap(d_mm, theta_deg)
+    return c.R_mm, c.h_mm, c.volume_mm3
 
 
 def _run_cli(*args: str, cwd=None) -> subprocess.CompletedProcess:

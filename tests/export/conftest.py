@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 import pytest
+from cap_oracle import cap
 
 from substrate import Design, preset
 
@@ -35,8 +36,7 @@ class SmallCap(NamedTuple):
 
 
 D_MM, THETA_DEG, PITCH_MM = 1.0, 70.0, 1.05
-R_MM = D_MM / 2 / math.sin(math.radians(THETA_DEG) / 2)
-H_MM = R_MM * (1 - math.cos(math.radians(THETA_DEG) / 2))
+R_MM, H_MM = cap(D_MM, THETA_DEG)[2:4]
 
 
 def _cad_design(case, name="1.0mm"):

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from cap_oracle import cap
 
 from substrate.export.gds_levels import lattice_arrays, layer_map_text, write_grayscale_gds
 
@@ -146,8 +147,7 @@ def test_lattice_arrays_cover_rows_along_y_too(small_design, hex_centres):
 def _analytic_span_um(d_mm, mark_mm=0.05, theta_deg=70.0):
     """Relief of a cap of rim diameter d and subtended angle theta: sag R (1 - cos theta/2),
     R = d / (2 sin theta/2); or the marks' height where larger."""
-    half = math.radians(theta_deg / 2)
-    return max(d_mm / 2 / math.sin(half) * (1 - math.cos(half)), mark_mm) * 1e3
+    return max(cap(d_mm, theta_deg).h_mm, mark_mm) * 1e3
 
 
 @pytest.mark.parametrize("name,d_mm,levels", [("1.0mm", 1.0, 92), ("2.3mm", 2.3, 210)])
@@ -167,9 +167,7 @@ def test_levels_are_the_fewest_that_hold_form_rms_and_pv(name, d_mm, levels):
 def _quantised_rms_um(d_mm, levels, theta_deg=70.0):
     """Area-weighted RMS over the cap of (nearest level - sphere height), by quadrature in r
     (levels rounded here from the sphere, not from the writer's contour radii)."""
-    half = math.radians(theta_deg / 2)
-    R = d_mm / 2 / math.sin(half)
-    a, h = R * math.sin(half), R * (1 - math.cos(half))
+    _, _, R, h, a, _ = cap(d_mm, theta_deg)
     r = (np.arange(400_000) + 0.5) * a / 400_000
     z = np.sqrt(R * R - r * r) - (R - h)
     step = h / levels

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from cap_oracle import cap
 
 from substrate import preset
 from substrate.export.step import write_step
@@ -72,10 +73,8 @@ def _arc_length(name):
 
 
 def _cap(d_mm):
-    half = math.radians(70.0) / 2
-    R = d_mm / 2 / math.sin(half)
-    h = R * (1 - math.cos(half))
-    return R, h, math.pi * h * h * (3 * R - h) / 3
+    c = cap(d_mm)
+    return c.R_mm, c.h_mm, c.volume_mm3
 
 
 def test_the_plates_hold_dimples_and_the_analytic_areas():

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from cap_oracle import cap
 
 from substrate import Design, DesignError, OptionError
 from substrate.cli import main
@@ -35,9 +36,8 @@ def small(**kw):
 
 
 def cap_numbers(d_mm, theta_deg=70.0):
-    half = math.radians(theta_deg) / 2
-    R = d_mm / 2 / math.sin(half)
-    return R, R * (1 - math.cos(half)), d_mm / 2
+    c = cap(d_mm, theta_deg)
+    return c.R_mm, c.h_mm, c.a_mm
 
 
 def depth_um(rho_mm, d_mm=1.0):

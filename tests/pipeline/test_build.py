@@ -3,9 +3,9 @@ and a failed build that leaves no partial file."""
 
 import hashlib
 import json
-import math
 
 import pytest
+from cap_oracle import cap
 
 from substrate import preset
 from substrate.errors import ExportError
@@ -13,8 +13,7 @@ from substrate.pipeline import STAGES
 from substrate.pipeline import builder as build_mod
 
 D_MM, THETA_DEG, PITCH_MM = 1.0, 70.0, 1.05
-R_MM = D_MM / 2 / math.sin(math.radians(THETA_DEG) / 2)  # radius of curvature
-H_MM = R_MM * (1 - math.cos(math.radians(THETA_DEG) / 2))  # sag
+R_MM, H_MM = cap(D_MM, THETA_DEG)[2:4]  # radius of curvature, sag
 
 
 def test_order_package_stages_are_registered_and_the_spec_sheet_is_last():

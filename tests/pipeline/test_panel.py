@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from cap_oracle import cap
 
 from registration.fiducials import VERNIER_BAR_MM, VERNIER_INDEX_MM, VERNIER_LENGTH_MM
 from substrate import preset
@@ -205,8 +206,7 @@ def _row_profile(tmp_path):
     y = ys[len(ys) // 2]
     row = np.sort(c[np.isclose(c[:, 1], y), 0])[:5]
     a = part.dimple_diameter_mm / 2
-    R = a / math.sin(math.radians(35))
-    sag = R * (1 - math.cos(math.radians(35)))
+    R, sag = cap(2 * a)[2:4]  # the part's 70 deg caps
     x0, x1 = row[0] - a - 0.3, row[-1] + a + 0.3
     s = np.arange(0, x1 - x0, 0.5e-3)
     z = np.zeros(len(s))
