@@ -50,7 +50,7 @@ def small_design():
     return _small_design
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def package(tmp_path_factory):
     """Centres, height maps and the spec sheet of the small design, as the build runs them."""
     from substrate.pipeline import BuildContext, BuildOptions

@@ -20,7 +20,8 @@ SEED_ECHO_DEG = 12.9  # seed Fig. 6 / Sec. 8, 70 deg caps, film at the rim
 
 
 # -- command line ---------------------------------------------------------------------------
-@pytest.mark.parametrize("name", PRESETS)
+# the command line once in the fast subset (the 2.3 mm preset in the full run)
+@pytest.mark.parametrize("name", [PRESETS[0], pytest.param(PRESETS[1], marks=pytest.mark.slow)])
 def test_cli_optics_json_and_plot(tmp_path, name):
     png = tmp_path / "echo.png"
     r = subprocess.run(

@@ -84,7 +84,9 @@ def test_the_plates_hold_dimples_and_the_analytic_areas():
         assert d.plate_outline.area == pytest.approx(_area(name), rel=1e-12)
 
 
-@pytest.mark.parametrize("polarity", ["master", "substrate"])
+# every outline as a master in the fast subset; the substrates (the same faces, the caps cut
+# in) in the full run only
+@pytest.mark.parametrize("polarity", ["master", pytest.param("substrate", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("name", sorted(PLATES))
 def test_step_of_each_outline_is_one_valid_solid_of_the_analytic_volume(tmp_path, name, polarity,
                                                                         read_step):
