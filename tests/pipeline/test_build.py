@@ -85,18 +85,37 @@ def test_cli_build_only_asked_formats_and_polarity(tmp_path, run_cli):
     (["spec", "--diameter", "1.0", "--angle", "190"], "angle_deg=190"),
     (["spec", "--diameter", "1.0", "--angle", "70", "--sag", "0.05"], "do not describe one cap"),
 ])
-def test_cli_bad_input_one_line_exit_2(tmp_path, args, needle, run_cli):
+def test_cli_bad_input_one_line_exit_2(tmp_path, args, needle, capsys):
+    """In this process (``main``, the command line's own entry): a subprocess per case cost
+    an interpreter start each; the process boundary is checked once below."""
+    from substrate.cli.main import main
+
     out = tmp_path / "o"
-    r = run_cli(*args, *(["--out", str(out)] if args[0] == "build" else []))
-    assert r.returncode == 2
-    assert needle in r.stderr
-    assert "Traceback" not in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1
+    try:
+        code = main([*args, *(["--out", str(out)] if args[0] == "build" else [])])
+    except SystemExit as e:  # argparse's refusal (a bad choice) exits as the process would
+        code = e.code
+    err = capsys.readouterr().err
+    assert code == 2
+    assert needle in err
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
     assert not out.exists() or not any(out.iterdir())
 
 
-def test_cli_unknown_design_key_exit_2(tmp_path, run_cli):
+def test_cli_bad_input_is_one_line_and_exit_2_from_a_process(tmp_path, run_cli):
+    out = tmp_path / "o"
+    r = run_cli("build", "--size=-5x10", "--out", str(out))
+    assert r.returncode == 2 and "size_mm width=-5.0" in r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_cli_unknown_design_key_exit_2(tmp_path, capsys):
+    from substrate.cli.main import main
+
     f = tmp_path / "d.toml"
     f.write_text('dimple_diameter_mm = 1.0\npitch_mm = 1.05\nsize_mm = [20, 20]\nwidth = 3\n')
-    r = run_cli("build", str(f), "--out", str(tmp_path / "o"))
-    assert r.returncode == 2 and "unknown key 'width'" in r.stderr and "Traceback" not in r.stderr
+    code = main(["build", str(f), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and "unknown key 'width'" in err and "Traceback" not in err
