@@ -53,7 +53,9 @@ def test_cli_optics_json_and_plot(tmp_path, name):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_cli_optics_text_and_errors():
+def test_cli_optics_text_and_errors(capsys):
+    from substrate.cli.main import main
+
     r = subprocess.run(
         [sys.executable, "-m", "substrate", "optics", "--view-tilt", "10"],
         capture_output=True,
@@ -62,14 +64,9 @@ def test_cli_optics_text_and_errors():
     )
     assert r.returncode == 0, r.stderr
     assert "max echo deviation" in r.stdout and "12.86 deg" in r.stdout
-    bad = subprocess.run(
-        [sys.executable, "-m", "substrate", "optics", "--film-um", "-5"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert bad.returncode == 2
-    assert bad.stderr.count("\n") == 1 and "thickness_mm" in bad.stderr
+    assert main(["optics", "--film-um", "-5"]) == 2  # in this process: no second start-up
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "thickness_mm" in err
 
 
 def test_plot_echo_writes_png(tmp_path):
