@@ -4,8 +4,9 @@ fails what it sits on, and is named with where it is, its height or depth and it
 
 Single-point instrument spikes (runs of at most :data:`SPIKE_RUN` points, patches of at most
 :data:`SPIKE_PX` pixels) may be dropped, but only within the bound :data:`SPIKE_MAX_FRAC` of
-the points judged; beyond it the surface is not decided. Arrays only (mm); the residuals are
-in the part's own orientation (a bump positive, a pit negative).
+the points judged (never fewer than :data:`SPIKE_MIN_POINTS`); beyond it the surface is not
+decided. Arrays only (mm); the residuals are in the part's own orientation (a bump positive,
+a pit negative).
 """
 
 from __future__ import annotations
@@ -16,15 +17,18 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SPIKE_MAX_FRAC", "SPIKE_PX", "SPIKE_RUN", "Defect", "Spikes", "dedupe",
-           "find_patches", "find_runs", "spike_note"]
+__all__ = ["SPIKE_MAX_FRAC", "SPIKE_MIN_POINTS", "SPIKE_PX", "SPIKE_RUN", "Defect", "Spikes",
+           "dedupe", "find_patches", "find_runs", "spike_note"]
 
 #: a spike: a run of at most this many points of a line ...
 SPIKE_RUN = 2
 #: ... or a patch of at most this many pixels of a map
 SPIKE_PX = 4
-#: spikes dropped beyond this fraction of the points judged leave the surface undecided
+#: spikes dropped beyond this fraction of the points judged leave the surface undecided ...
 SPIKE_MAX_FRAC = 0.005
+#: ... but this many points may always be dropped: two spikes in a short stretch of land
+#: (369 points of a lead-in) are 0.54 % of it, yet say nothing of the surface
+SPIKE_MIN_POINTS = 2
 #: points of a run averaged for its height (their noise averages)
 _TOP = 3
 
@@ -43,8 +47,13 @@ class Spikes:
         return self.dropped / self.judged if self.judged else 0.0
 
     @property
+    def bound_points(self) -> int:
+        """How many points may be dropped of those judged."""
+        return max(int(SPIKE_MAX_FRAC * self.judged), SPIKE_MIN_POINTS)
+
+    @property
     def over_bound(self) -> bool:
-        return self.fraction > SPIKE_MAX_FRAC
+        return self.dropped > self.bound_points
 
     def add(self, other: Spikes) -> None:
         self.dropped += other.dropped
@@ -54,7 +63,8 @@ class Spikes:
     def to_json(self) -> dict[str, float]:
         return {"dropped": self.dropped, "judged": self.judged,
                 "fraction": round(self.fraction, 6), "longest": self.longest,
-                "bound_fraction": SPIKE_MAX_FRAC, "bound_run": SPIKE_RUN,
+                "bound_fraction": SPIKE_MAX_FRAC, "bound_points": self.bound_points,
+                "bound_run": SPIKE_RUN,
                 "bound_patch_px": SPIKE_PX}
 
 
@@ -228,8 +238,9 @@ def spike_note(d: Any, sp: Spikes, what: str = "its points") -> None:
     if not sp.dropped:
         return
     text = (f"{sp.dropped} single-point spikes ({sp.fraction:.2%} of {what}, the largest "
-            f"{sp.longest} points) dropped (bound: {SPIKE_MAX_FRAC:.1%}, runs of at most "
-            f"{SPIKE_RUN} points, patches of at most {SPIKE_PX} pixels)")
+            f"{sp.longest} points) dropped (bound: {SPIKE_MAX_FRAC:.1%} or "
+            f"{SPIKE_MIN_POINTS} points, runs of at most {SPIKE_RUN} points, patches of at "
+            f"most {SPIKE_PX} pixels)")
     if sp.over_bound:
         d.reasons.append(text.replace(") dropped (bound", ") beyond the bound (")
                          + ": not decided")

@@ -114,10 +114,35 @@ class PlateForm:
                 "land_points": self.points}
 
 
+def _huber_start(A: np.ndarray, z: np.ndarray, inl: np.ndarray, iters: int = 50) -> np.ndarray:
+    """A Huber M-estimate of the coefficients (iteratively reweighted least squares, the
+    scale from the residuals' MAD), from which the clipping starts. Clipping at a few sigmas
+    from the plain least-squares fit collapses when a few tall spikes bend that fit by more
+    than the land's noise over most of the land: the bent fit keeps a handful of points and
+    the form runs wild between them (a master line with 50 um spikes in its lead-in kept 18
+    of 455 land points). Huber's loss is convex, so the estimate cannot collapse, and a
+    spike's pull is bounded by its weight."""
+    if inl.sum() <= A.shape[1]:
+        return np.zeros(A.shape[1])
+    Ai, zi = A[inl], z[inl]
+    coef, *_ = np.linalg.lstsq(Ai, zi, rcond=None)
+    for _ in range(iters):
+        r = zi - Ai @ coef
+        sig = max(1.4826 * float(np.median(np.abs(r - np.median(r)))), FIT.sigma_floor_mm)
+        w = np.sqrt(np.minimum(1.0, 1.345 * sig / np.maximum(np.abs(r), 1e-300)))
+        new, *_ = np.linalg.lstsq(Ai * w[:, None], zi * w, rcond=None)
+        done = float(np.max(np.abs(Ai @ (new - coef)))) < 1e-3 * FIT.sigma_floor_mm
+        coef = new
+        if done:
+            break
+    return coef
+
+
 def fit_form(x: np.ndarray, z: np.ndarray, deg: int, y: np.ndarray | None = None,
              ) -> PlateForm:
-    """The plate's form through land points (x[, y], z), robust: debris and the features'
-    edges clipped at 4 robust sigmas, three passes."""
+    """The plate's form through land points (x[, y], z), robust: from a Huber estimate,
+    debris and the features' edges clipped at 4 robust sigmas (up to four passes), then
+    least squares over the points kept."""
     centre = (float(np.mean(x)),) if y is None else (float(np.mean(x)), float(np.mean(y)))
     ext = float(np.ptp(x)) if y is None else max(float(np.ptp(x)), float(np.ptp(y)))
     s = max(ext / 2, 1e-6)
@@ -125,18 +150,20 @@ def fit_form(x: np.ndarray, z: np.ndarray, deg: int, y: np.ndarray | None = None
     v = None if y is None else (y - centre[1]) / s
     A = _terms(u, v, deg)
     inl = np.isfinite(z)
-    coef = np.zeros(A.shape[1])
+    coef = _huber_start(A, z, inl)
     for _ in range(4):
         if inl.sum() <= A.shape[1]:
             break
-        coef, *_ = np.linalg.lstsq(A[inl], z[inl], rcond=None)
         r = z - A @ coef
         sig = max(1.4826 * float(np.median(np.abs(r[inl] - np.median(r[inl])))),
                   FIT.sigma_floor_mm)
         new = np.isfinite(z) & (np.abs(r) <= FIT.clip_sigma * sig + FIT.sigma_floor_mm)
-        if np.array_equal(new, inl):
+        if np.array_equal(new, inl) or new.sum() <= A.shape[1]:
             break
         inl = new
+        coef, *_ = np.linalg.lstsq(A[inl], z[inl], rcond=None)
+    if inl.sum() > A.shape[1]:  # least squares over what is kept
+        coef, *_ = np.linalg.lstsq(A[inl], z[inl], rcond=None)
     r = z - A @ coef
     flat = coef.copy()
     flat[len(coef) if deg < 1 else (2 if y is None else 3):] = 0.0  # the plane (line) part
