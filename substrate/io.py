@@ -12,10 +12,8 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
-import signal
+import secrets
 import stat
-import tempfile
-import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import BinaryIO
@@ -23,7 +21,8 @@ from typing import BinaryIO
 from .errors import OutputError, SubstrateError
 
 __all__ = ["atomic_open", "atomic_path", "atomic_write_bytes", "atomic_write_text",
-           "check_output_target", "read_input", "sha256_file", "watch_folder", "TEMP_SUFFIX"]
+           "check_output_target", "read_input", "remove_live_temporaries", "sha256_file",
+           "watch_folder", "TEMP_SUFFIX"]
 
 #: suffix of every temporary the writers leave while a file is being written
 TEMP_SUFFIX = ".part"
@@ -118,45 +117,71 @@ def read_input(path: str | Path, *, limit: int, what: str,
             raise refuse(_reason(e)) from None
 
 
-_HELD = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+#: the temporaries :func:`atomic_path` made and has not yet renamed or removed (their names)
+_LIVE: set[str] = set()
 
 
-def _hold_signals() -> set[int] | None:
-    """Block Ctrl-C, SIGTERM and SIGHUP (main thread, where the platform can); the old mask."""
-    if hasattr(signal, "pthread_sigmask") and (
-            threading.current_thread() is threading.main_thread()):
-        return signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
-    return None
+def _new_temporary(path: Path) -> str:
+    """Make an empty temporary beside ``path``; its name is in :data:`_LIVE` before the file
+    exists, so an interrupt landing anywhere in here (Ctrl-C, or SIGTERM turned into one,
+    between any two steps) leaves a name :func:`remove_live_temporaries` finds."""
+    for _ in range(100):
+        name = os.path.join(path.parent, f".{path.name}.{secrets.token_hex(6)}{TEMP_SUFFIX}")
+        _LIVE.add(name)
+        try:
+            fd = os.open(name, os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0),
+                         0o600)
+        except FileExistsError:  # another run's temporary: never ours to remove
+            _LIVE.discard(name)
+            continue
+        os.close(fd)
+        return name
+    raise FileExistsError(f"no free temporary name beside {path.name}")
+
+
+def remove_live_temporaries() -> list[str]:
+    """Remove the temporaries of writers that never reached their clean-up (an interrupt
+    landing while a context manager was entered); the names removed. Called by the command
+    line when a command ends, when no writer of this process can still be running."""
+    gone = []
+    for name in list(_LIVE):
+        _LIVE.discard(name)
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(name)
+            gone.append(name)
+    return gone
 
 
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """A temporary path beside ``path`` for a writer that wants a file name (not a file
-    object); renamed to ``path`` if the block succeeds, removed otherwise."""
+    object); renamed to ``path`` if the block succeeds, removed otherwise.
+
+    Signal masks cannot make this safe: a signal sent to the process is delivered to any
+    thread not blocking it (OpenBLAS's, OCC's), and Python runs the handler in the main
+    thread at the next bytecode, which may be inside ``mkstemp`` after the file was made and
+    before its name was returned (1 run in 50 of a build killed at stage 2 left its STEP
+    ``.part`` so). The name is therefore chosen and recorded before the file is made.
+    """
     path = check_output_target(path)
-    # signals are held while the temporary is made and released inside the try below, so an
-    # interrupt (delivered on release) always finds the temporary's name to remove it
-    old, tmp = _hold_signals(), None
+    tmp = None
     try:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMP_SUFFIX,
-                                       dir=path.parent)
-            os.close(fd)
+            tmp = _new_temporary(path)
         except OSError as e:
             raise OutputError(f"{path}: cannot write here ({_reason(e)})") from None
-        finally:
-            if old is not None:
-                signal.pthread_sigmask(signal.SIG_SETMASK, old)
         _tell("temp", Path(tmp), path)
         yield Path(tmp)
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
+        _LIVE.discard(tmp)
         _tell("file", path)
     except BaseException as e:
         if tmp is not None:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
+            _LIVE.discard(tmp)
         if isinstance(e, OSError) and not isinstance(e, OutputError):
             raise OutputError(f"{path}: cannot write ({_reason(e)})") from None
         raise

@@ -21,6 +21,7 @@ import traceback
 from pathlib import Path
 
 from ..errors import ContradictionError, SubstrateError
+from ..io import remove_live_temporaries
 from . import build, calibration, check, mask, optics, order, profile, spec, tiles
 from .common import EXIT_INTERNAL, EXIT_INVALID, EXIT_OK, Parser
 
@@ -154,6 +155,9 @@ def main(argv: list[str] | None = None) -> int:
             return _main(argv)
         except KeyboardInterrupt:  # during parsing or the cache set-up
             return _interrupted()
+        finally:  # a writer interrupted while its context manager was entered left its
+            # temporary to this (no writer of this command runs any more)
+            remove_live_temporaries()
 
 
 def _interrupted() -> int:

@@ -10,9 +10,9 @@ import contextlib
 import json
 import math
 import os
+import secrets
 import shutil
 import signal
-import tempfile
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -166,8 +166,17 @@ def tile_job(plan: TilePlan, k: int, out_dir: str | Path, job: TileJob | None = 
     check_tile_lattice(d, tile)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{tile.name}.", suffix=TEMP_SUFFIX, dir=out))
+    # the name is chosen before the folder is made and the folder made inside the clean-up
+    # block: a stop raised just after mkdir returns (a signal delivered to another thread is
+    # raised at the main thread's next bytecode) still finds it (mkdtemp left it so)
+    tmp, mine = out / f".{tile.name}.{secrets.token_hex(6)}{TEMP_SUFFIX}", True
     try:
+        try:
+            os.mkdir(tmp, 0o700)
+        except FileExistsError:  # another run's: never ours to remove
+            mine = False
+            raise OutputError(f"{tmp}: a temporary tile folder of that name exists; run "
+                              "again") from None
         facts = _write_tile_files(d, tile, job, tmp)
         entry = {**tile_entry(plan, tile, job), **facts,
                  "seconds": time.perf_counter() - t0}
@@ -175,7 +184,8 @@ def tile_job(plan: TilePlan, k: int, out_dir: str | Path, job: TileJob | None = 
         os.chmod(tmp, 0o755)
         _swap_in(tmp, out / tile.name)
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        if mine:
+            shutil.rmtree(tmp, ignore_errors=True)
         raise
     return entry
 
@@ -190,6 +200,10 @@ class _Stopped(BaseException):
 
 
 def _stop(signum: int, frame: object) -> None:
+    # once: a second SIGTERM (the pool's manager terminates the others once one worker is
+    # gone) must not cut short the clean-up of the first
+    for s in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(s, signal.SIG_IGN)
     raise _Stopped(signum)
 
 
@@ -228,7 +242,11 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
             os.kill(p.pid, signal.SIGTERM)
     for p in procs:
         p.join(timeout=30)
-    pool.shutdown(wait=False)
+    # wait for the pool's manager thread to see its workers gone and close its wake-up
+    # pipe: left running, it races the interpreter's exit hook, which wakes it through that
+    # pipe while it closes it (an ignored "OSError: Bad file descriptor" traceback at exit,
+    # a CPython race of concurrent.futures up to 3.11)
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def run_tiles(plan: TilePlan, out_dir: str | Path, job: TileJob | None = None, *,

@@ -343,9 +343,6 @@ def test_a_warning_is_said_once_per_kind(capsys):
 
 # -- 5. signals, locks --------------------------------------------------------------------
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="known race, open: a signal in the STEP write leaves "
-                   "its .part now and then (1 of 6 runs of this pair after the io fix, 5 of "
-                   "9 before); the exit code and the traceback-free line held in every run")
 @pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
 def test_sigterm_and_sighup_end_a_build_like_ctrl_c(tmp_path, sig, code):
     out = tmp_path / "o"
@@ -366,6 +363,34 @@ def test_sigterm_and_sighup_end_a_build_like_ctrl_c(tmp_path, sig, code):
     assert "Traceback" not in err
     assert not list(out.glob(".*.part")) and not (out / "manifest.json").exists()
     assert not list(tmp.glob("substrate-cache-*"))
+
+
+def test_an_interrupt_as_a_temporary_is_made_leaves_nothing(tmp_path, monkeypatch, capsys):
+    """The race behind the leftover ``.part`` of a build killed by SIGTERM: the signal is
+    delivered to another thread of the process (OpenBLAS's), whatever the main thread's
+    mask, and Python raises it at the main thread's next bytecode, here just after the
+    temporary's ``open`` returned and before its name reached the writer."""
+    import substrate.io
+
+    real_open, fds = os.open, []
+
+    def open_then_interrupted(path, flags, *a, **k):
+        fd = real_open(path, flags, *a, **k)
+        if str(path).endswith(".part"):
+            fds.append(fd)
+            raise KeyboardInterrupt
+        return fd
+
+    out = tmp_path / "t"
+    monkeypatch.setattr(substrate.io.os, "open", open_then_interrupted)
+    try:
+        code = main(_tiles_args(out))
+    finally:
+        monkeypatch.undo()
+        for fd in fds:
+            os.close(fd)
+    assert fds and code == 130 and "interrupted" in capsys.readouterr().err
+    assert not list(out.glob(".*.part"))
 
 
 def test_a_killed_runs_cache_folder_is_swept(tmp_path):
@@ -421,9 +446,6 @@ def test_tile_names_are_checked_when_the_sheet_is_planned():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="known race, open: on SIGTERM the process pool's "
-                   "atexit hook sometimes prints an ignored OSError traceback (once in 4 "
-                   "fresh-clone CI runs); the exit code 143 held")
 def test_pool_workers_stop_with_their_parent(tmp_path):
     out = tmp_path / "t"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
