@@ -35,28 +35,51 @@ def _limit(as_bytes: int):
     return apply
 
 
+#: the child runs ``substrate`` as ``-m substrate`` does and, at exit, writes its own peak
+#: RSS (``VmHWM``: ru_maxrss of a forked child keeps the size of the image it was forked
+#: from, here this runner's) as the last line of stderr
+_CHILD = ("import atexit, runpy, sys\n"
+          "def hwm():\n"
+          "    for ln in open('/proc/self/status'):\n"
+          "        if ln.startswith('VmHWM:'):\n"
+          "            sys.stderr.write('\\n' + _MARK + ln.split()[1] + '\\n')\n"
+          "atexit.register(hwm)\n"
+          "sys.argv = ['substrate', *sys.argv[1:]]\n"
+          "runpy.run_module('substrate', run_name='__main__', alter_sys=True)\n")
+_MARK = "fuzz-vmhwm-kb "
+
+
 def run_one(scan: Path, design: Path, *, as_bytes: int, timeout: float) -> dict:
-    cmd = [sys.executable, "-m", "substrate", "check", str(scan), "--design", str(design)]
+    cmd = [sys.executable, "-c", f"_MARK = {_MARK!r}\n" + _CHILD, "check", str(scan),
+           "--design", str(design)]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     t0 = time.perf_counter()
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env,
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
                          preexec_fn=_limit(as_bytes), cwd=tempfile.gettempdir())
     try:
-        _, err = p.communicate(timeout=timeout)
+        out, err = p.communicate(timeout=timeout)
         hung = False
     except subprocess.TimeoutExpired:
         os.killpg(p.pid, signal.SIGKILL)
-        _, err = p.communicate()
+        out, err = p.communicate()
         hung = True
     wall = time.perf_counter() - t0
     # run_one runs in a forked helper (_peak) with this one child: its RUSAGE_CHILDREN
     # peak is the child's
     rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     text = err.decode("utf-8", "replace")
+    if _MARK in text:  # the child's own figure (a hung child killed writes none)
+        text, _, kb = text.rpartition(_MARK)
+        rss = int(kb.split()[0]) / 1024
+        text = text.rstrip("\n")
+    said = out.decode("utf-8", "replace")  # a verdict: the report's verdict and reason
+    verdict = " / ".join(" ".join(ln.split()) for ln in said.splitlines()
+                         if ln.startswith(("verdict", "reason")))
     lines = [ln for ln in text.splitlines() if ln.startswith("substrate:")] or \
+        ([verdict] if verdict else []) or \
         [ln for ln in text.splitlines() if ln.strip() and not ln.startswith("[")][-1:] or [""]
     return {"exit": "hang" if hung else p.returncode, "wall": wall, "rss_mb": rss,
-            "first": lines[0][:160], "traceback": "Traceback" in text, "hung": hung}
+            "first": lines[0][:160], "traceback": "Traceback" in text + said, "hung": hung}
 
 
 def _peak(fn):

@@ -174,7 +174,8 @@ class PageTransform:
 # -- shapes --------------------------------------------------------------------------------
 def _signed_area(p: np.ndarray) -> float:
     x, y = p[:, 0], p[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    xn, yn = np.concatenate((x[1:], x[:1])), np.concatenate((y[1:], y[:1]))  # np.roll(., -1)
+    return 0.5 * float(np.dot(x, yn) - np.dot(xn, y))
 
 
 def rect_piece(x0: float, y0: float, x1: float, y1: float) -> Piece:
@@ -209,24 +210,30 @@ def _glyph_pieces(text: str) -> tuple[tuple[Piece, ...], tuple[float, float, flo
     font = FontProperties(fname=str(Path(matplotlib.get_data_path()) / "fonts/ttf/DejaVuSans.ttf"))
     tp = TextPath((0, 0), text, size=_GLYPH_EM, prop=font)
     k = 1.0 / (_GLYPH_EM * _CAP_HEIGHT_EM)
-    loops = []
+    loops, areas = [], []  # each loop's signed area computed once (a print line has hundreds)
     for p in tp.to_polygons(closed_only=True):
         p = np.asarray(p, dtype=float) * k
-        if len(p) > 1 and np.allclose(p[0], p[-1]):
-            p = p[:-1]
-        if len(p) >= 3 and abs(_signed_area(p)) > 0:
-            loops.append(p[::-1])  # TrueType outers run clockwise: make them counter-clockwise
+        if len(p) > 1 and bool(np.all(np.abs(p[0] - p[-1]) <= 1e-8 + 1e-5 * np.abs(p[-1]))):
+            p = p[:-1]  # (np.allclose, written out: it is slow on two numbers)
+        if len(p) >= 3:
+            q = p[::-1]  # TrueType outers run clockwise: make them counter-clockwise
+            a = _signed_area(q)
+            if abs(_signed_area(p)) > 0:
+                loops.append(q)
+                areas.append(a)
     if not loops:
         return (), (0.0, 0.0, 0.0, 0.0)
-    outers = [p for p in loops if _signed_area(p) > 0]
-    holes = [p for p in loops if _signed_area(p) < 0]
+    outers = [p for p, a in zip(loops, areas, strict=True) if a > 0]
+    outer_areas = [a for a in areas if a > 0]
+    holes = [p for p, a in zip(loops, areas, strict=True) if a < 0]
     owner: list[list[np.ndarray]] = [[] for _ in outers]
-    boxes = [(o.min(axis=0), o.max(axis=0)) for o in outers]
-    order = sorted(range(len(outers)), key=lambda i: abs(_signed_area(outers[i])))
+    lo = np.array([o.min(axis=0) for o in outers]).reshape(-1, 2)
+    hi = np.array([o.max(axis=0) for o in outers]).reshape(-1, 2)
+    order = sorted(range(len(outers)), key=lambda i: abs(outer_areas[i]))
     for h in holes:
+        boxed = np.all(h[0] >= lo, axis=1) & np.all(h[0] <= hi, axis=1)
         for i in order:  # the smallest outer that contains the hole
-            lo, hi = boxes[i]
-            if np.all(h[0] >= lo) and np.all(h[0] <= hi) and _inside(h[0], outers[i]):
+            if boxed[i] and _inside(h[0], outers[i]):
                 owner[i].append(h)
                 break
     allp = np.concatenate(loops)

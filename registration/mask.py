@@ -73,7 +73,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["MaskOptions", "mask_artwork", "fiducials_csv", "TONER_SIDES", "LATTICE_MODES",
            "MAX_SCALE_ERROR", "check_mask_options", "CSV_COLUMNS", "mark_pieces",
-           "page_transform"]
+           "page_transform", "mask_text"]
 
 TONER_SIDES = ("down", "up")
 LATTICE_MODES = ("none", "dots", "rims")
@@ -525,15 +525,12 @@ def mask_artwork(design: Design, fiducials: list[Fiducial] | None = None, *,
                        polarity=polarity, lattice=lattice)
     fids = place_fiducials(design) if fiducials is None else fiducials
     by_id = {f.id: f for f in fids}
-    field = _field_box(design)
-    top_x0 = _reach(by_id, ("F3", "V3x"), 0)
-    right_y0 = _reach(by_id, ("F2", "V2y"), 1)
     art = _feature_artwork(design, fids)
     dropped: list[dict[str, str]] = []
-    bars_mm = _draw_scale_bars(art, design, field, top_x0, right_y0, fids, dropped)
-    top = _print_lines(design, fids, opts, bars_mm)
-    readouts, right = _readouts(by_id, scale_x, scale_y)
-    th = _draw_text(art, design, field, top, right, top_x0, right_y0, fids, bars_mm, dropped)
+    bars_mm = _draw_scale_bars(art, design, _field_box(design), _reach(by_id, ("F3", "V3x"), 0),
+                               _reach(by_id, ("F2", "V2y"), 1), fids, dropped)
+    readouts, _ = _readouts(by_id, scale_x, scale_y)
+    top, th = _add_text(art, design, fids, opts, bars_mm, dropped)
     if lattice != "none":
         art.layers.append(_lattice_layer(design, lattice))
     t = page_transform(design, opts)
@@ -545,6 +542,35 @@ def mask_artwork(design: Design, fiducials: list[Fiducial] | None = None, *,
     if dropped:
         info["mask_dropped"] = dropped
     return art.transformed(t), t, info
+
+
+def _add_text(art: Artwork, design: Design, fids: list[Fiducial], opts: MaskOptions,
+              bars_mm: dict[str, int], dropped: list[dict[str, str]]
+              ) -> tuple[list[str], float]:
+    """The print lines and read-outs into ``art``'s text layer (part coordinates); the print
+    lines and their cap height."""
+    by_id = {f.id: f for f in fids}
+    top = _print_lines(design, fids, opts, bars_mm)
+    _, right = _readouts(by_id, opts.scale_x, opts.scale_y)
+    th = _draw_text(art, design, _field_box(design), top, right,
+                    _reach(by_id, ("F3", "V3x"), 0), _reach(by_id, ("F2", "V2y"), 1), fids,
+                    bars_mm, dropped)
+    return top, th
+
+
+def mask_text(design: Design, fids: list[Fiducial], bars_mm: dict[str, int], *,
+              toner_side: str = "down", scale_x: float = 1.0, scale_y: float = 1.0,
+              polarity: str = "substrate", lattice: str = "none"
+              ) -> tuple[Layer, float, list[dict[str, str]], list[str]]:
+    """The text layer :func:`mask_artwork` draws for ``design`` (page coordinates), its cap
+    height, what it left out and the print lines, without the rest of the artwork: a
+    panel's parts differ only in it (the serial)."""
+    opts = MaskOptions(toner_side=toner_side, scale_x=scale_x, scale_y=scale_y,
+                       polarity=polarity, lattice=lattice)
+    art = Artwork(design.size_mm, [Layer("text")])
+    dropped: list[dict[str, str]] = []
+    top, th = _add_text(art, design, fids, opts, bars_mm, dropped)
+    return art.transformed(page_transform(design, opts)).layers[0], th, dropped, top
 
 
 def fiducials_csv(design: Design, fids: list[Fiducial], t: PageTransform,

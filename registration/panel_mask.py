@@ -18,18 +18,20 @@ moving a part's finished artwork onto the panel page is a translation:
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 
 from .artwork import Artwork, Layer, PageTransform, Piece, text_pieces, text_size
 from .fiducials import FRAME_OUTER, place_fiducials
-from .mask import MaskOptions, mark_pieces, mask_artwork, page_transform
+from .mask import MaskOptions, mark_pieces, mask_artwork, mask_text, page_transform
 from .panel import PANEL_GAP_MM, PANEL_MARK_IDS
 
 log = logging.getLogger(__name__)
 
-__all__ = ["artwork_for", "panel_mask_artwork", "part_artwork", "part_design"]
+__all__ = ["artwork_for", "check_artwork", "panel_mask_artwork", "part_artwork", "part_artworks",
+           "part_design"]
 
 #: the sheet outline's printed line (mm, centred on the outline) and its chordal tolerance
 SHEET_LINE_MM = 0.06
@@ -59,6 +61,33 @@ def part_artwork(design: Any, part: Any, **opts: Any
     the part), its print line starting with the part's serial."""
     d = part_design(design, part)
     return mask_artwork(d, place_fiducials(design.part), **opts)
+
+
+def part_artworks(design: Any, **opts: Any
+                  ) -> Iterator[tuple[Any, Artwork, PageTransform, dict[str, Any]]]:
+    """(placement, artwork, transform, facts) of every part of the panel, as
+    :func:`part_artwork` draws them, in the panel's order. The parts are one part under
+    different serials: the first is drawn whole, the others are its artwork with their own
+    text layer (print lines and read-outs), so a 999-part panel draws the marks, verniers
+    and scale bars once, not 999 times."""
+    parts = design.panel.parts
+    first, t, info = part_artwork(design, parts[0], **opts)
+    yield parts[0], first, t, info
+    fids = place_fiducials(design.part)
+    bars = info["scale_bars_mm"]
+    own = mask_text(part_design(design, parts[0]), fids, bars, **opts)[2]  # the text's notes
+    ahead = [d for d in info.get("mask_dropped", []) if d not in own]  # the scale bars'
+    for p in parts[1:]:
+        text, th, dropped, top = mask_text(part_design(design, p), fids, bars, **opts)
+        art = Artwork(first.page_mm, [text if lay.name == "text" else lay
+                                      for lay in first.layers],
+                      first.title.replace(parts[0].serial, p.serial, 1),
+                      {**first.meta, "subject": "; ".join(top), "design": p.serial})
+        facts = {k: v for k, v in info.items() if k != "mask_dropped"}
+        facts["text_height_mm"] = th
+        if ahead or dropped:
+            facts["mask_dropped"] = ahead + dropped
+        yield p, art, t, facts
 
 
 def _moved(lay: Layer, d: np.ndarray) -> Layer:
@@ -108,16 +137,11 @@ def _panel_text(design: Any, lines: list[str]) -> list[Piece]:
     return out
 
 
-def panel_mask_artwork(design: Any, fiducials: list | None = None, *, toner_side: str = "down",
-                       scale_x: float = 1.0, scale_y: float = 1.0, polarity: str = "substrate",
-                       lattice: str = "none") -> tuple[Artwork, PageTransform, dict[str, Any]]:
-    """The whole panel's artwork (page = the sheet), its transform and its facts; the same
-    return as :func:`registration.mask.mask_artwork`."""
-    kw = dict(toner_side=toner_side, scale_x=scale_x, scale_y=scale_y, polarity=polarity,
-              lattice=lattice)
-    opts = MaskOptions(**kw)
+def _panel_page(design: Any, fids: list, opts: MaskOptions
+                ) -> tuple[Artwork, PageTransform, list[str]]:
+    """The panel's own artwork (page coordinates): the sheet outline, the panel marks'
+    windows and the panel print line; its transform and print lines."""
     panel = design.panel
-    fids = place_fiducials(design) if fiducials is None else fiducials
     t = page_transform(design, opts)
     own = Artwork(design.size_mm, [Layer(n) for n in ("outline", "marks", "text")])
     own.layer("outline").add(_stroke(panel.sheet.polyline(SHEET_TOL_MM), SHEET_LINE_MM))
@@ -128,14 +152,38 @@ def panel_mask_artwork(design: Any, fiducials: list | None = None, *, toner_side
     lines = [f"{design.name} | panel of {panel.rows} x {panel.columns} parts {w:g} x {h:g} mm, "
              f"step {panel.step_mm[0]:.4g} x {panel.step_mm[1]:.4g} mm | marks PF1 PF2 PF3, "
              f"key PF4 | for the {opts.polarity}",
-             f"TONER SIDE {toner_side.upper()}: artwork "
+             f"TONER SIDE {opts.toner_side.upper()}: artwork "
              f"{'MIRRORED' if opts.mirrored else 'not mirrored'} | printer scale x "
-             f"{scale_x:.4f} y {scale_y:.4f} | PRINT AT 100 % / ACTUAL SIZE (no fit to page)"]
+             f"{opts.scale_x:.4f} y {opts.scale_y:.4f} | PRINT AT 100 % / ACTUAL SIZE (no fit "
+             "to page)"]
     own.layer("text").add(_panel_text(design, lines))
-    art = own.transformed(t)
+    return own.transformed(t), t, lines
+
+
+def check_artwork(design: Any, fids: list | None = None, **opts: Any) -> None:
+    """Refuse what :func:`artwork_for` refuses, without drawing it all: for a panel, its own
+    page and its first part (every other part is that part's artwork with its own text,
+    which is fitted or left out, never refused), so a build of 999 parts starts at once."""
+    if design.panel is None:
+        mask_artwork(design, fids, **opts)
+        return
+    _panel_page(design, place_fiducials(design) if fids is None else fids, MaskOptions(**opts))
+    part_artwork(design, design.panel.parts[0], **opts)
+
+
+def panel_mask_artwork(design: Any, fiducials: list | None = None, *, toner_side: str = "down",
+                       scale_x: float = 1.0, scale_y: float = 1.0, polarity: str = "substrate",
+                       lattice: str = "none") -> tuple[Artwork, PageTransform, dict[str, Any]]:
+    """The whole panel's artwork (page = the sheet), its transform and its facts; the same
+    return as :func:`registration.mask.mask_artwork`."""
+    kw = dict(toner_side=toner_side, scale_x=scale_x, scale_y=scale_y, polarity=polarity,
+              lattice=lattice)
+    opts = MaskOptions(**kw)
+    fids = place_fiducials(design) if fiducials is None else fiducials
+    art, t, lines = _panel_page(design, fids, opts)
     info: dict[str, Any] = {}
-    for p in panel.parts:
-        part_art, tk, info = part_artwork(design, p, **kw)
+    for p, part_art, tk, part_info in part_artworks(design, **kw):
+        info = part_info  # the facts of a part: the last one's
         d = np.array([t.bx - tk.bx + t.ax * p.offset[0], t.by - tk.by + t.ay * p.offset[1]])
         for lay in part_art.layers:
             moved = _moved(lay, d)

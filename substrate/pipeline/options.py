@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 from registration.fiducials import place_fiducials
 from registration.mask import MaskOptions
-from registration.panel_mask import artwork_for
+from registration.panel_mask import check_artwork
 
 from ..errors import OptionError
 from ..export.gds_levels import DEFAULT_LEVELS, check_levels, check_levels_tolerance
@@ -95,8 +95,8 @@ class BuildOptions:
             check_levels_tolerance(design.scaled(k), self.gds_levels)
         check_route(design)
         m = self.mask
-        artwork_for(design, fids, toner_side=m.toner_side, scale_x=m.scale_x,
-                    scale_y=m.scale_y, polarity=m.polarity, lattice=m.lattice)
+        check_artwork(design, fids, toner_side=m.toner_side, scale_x=m.scale_x,
+                      scale_y=m.scale_y, polarity=m.polarity, lattice=m.lattice)
         if self.reflectance is not None:
             self.reflectance.check(design, m.polarity, m.lattice)
 

@@ -8,7 +8,7 @@ from typing import Any
 
 from registration.artwork import write_pdf
 from registration.panel import part_fiducial_ids
-from registration.panel_mask import part_artwork
+from registration.panel_mask import part_artworks
 
 from .context import BuildContext
 
@@ -26,9 +26,9 @@ def panel_outputs(ctx: BuildContext, fids: list) -> None:
     panel = design.panel
     w, h = panel.part.size_mm
     parts: list[dict[str, Any]] = []
-    for p in panel.parts:
-        art, _, _ = part_artwork(design, p, toner_side=m.toner_side, scale_x=m.scale_x,
-                                 scale_y=m.scale_y, polarity=m.polarity, lattice=m.lattice)
+    for p, art, _, _ in part_artworks(design, toner_side=m.toner_side, scale_x=m.scale_x,
+                                      scale_y=m.scale_y, polarity=m.polarity,
+                                      lattice=m.lattice):
         path = write_pdf(art, ctx.path(f"{ctx.stem}_mask_{p.id}.pdf"))
         role = f"part_mask_pdf_{p.id}"
         ctx.add(role, path, f"mask artwork of part {p.id} alone (serial {p.serial}), page = "

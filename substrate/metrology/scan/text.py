@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import io
 import math
+import os
 import re
 import warnings
 from dataclasses import dataclass
@@ -66,8 +67,16 @@ def read(
 
 
 def parse_table(path: Path, raw: bytes) -> Parsed | None:
-    """The whole file (``raw`` its first bytes) parsed as a table, or None."""
+    """The whole file (``raw`` its first bytes) parsed as a table, or None.
+
+    A file over :data:`STREAM_BYTES` is parsed in chunks of lines of about that size (peak
+    memory: the columns and a chunk, not the file's bytes, its text and a copy of each);
+    where a chunk is not a clean table (a footer, an interruption, a ragged row) the whole
+    file is parsed line by line, which says what is wrong where."""
     if len(raw) >= HEAD_BYTES:
+        streamed = _parse_streamed(path, raw)
+        if streamed is not None:
+            return streamed
         raw = read_bytes(path)
     text = decode_text(raw)
     return _parse(text) if text is not None else None
@@ -211,11 +220,15 @@ def _header_and_start(text: str) -> tuple[list[str], int, tuple[str | None, bool
     return None
 
 
-def _fast_block(block: str, conv: tuple[str | None, bool], ncol: int) -> np.ndarray | None:
+def _fast_block(block: str, conv: tuple[str | None, bool], ncol: int,
+                commas: bool | None = None) -> np.ndarray | None:
     """The data block parsed in one pass by numpy, or None if it is not a clean table (a
-    footer, an interruption, a ragged row: the line-by-line parser then says which)."""
+    footer, an interruption, a ragged row: the line-by-line parser then says which);
+    ``commas``: whether commas are decimal commas (default: as the block's start says)."""
     sep, dc = conv
-    if dc or (sep != "," and "," in block[:4096]):
+    if commas is None:
+        commas = dc or (sep != "," and "," in block[:4096])
+    if commas:
         block = block.replace(",", ".")
     first = block[: block.find("\n") if "\n" in block else len(block)]
     trailing = sep is not None and first.rstrip().endswith(sep)
@@ -257,6 +270,93 @@ def _parse(text: str) -> Parsed | None:
         )
     before = len(_LINE_BREAK.findall(text[:start]))
     return _parse_lines(header, block, conv, ends_with_newline, names, before)
+
+
+#: a text file larger than this is parsed in chunks of lines of about this size (bytes)
+STREAM_BYTES = 8 << 20
+_BREAK_BYTES = re.compile(rb"\r\n|\r|\n")
+
+
+def _parse_streamed(path: Path, raw: bytes) -> Parsed | None:
+    """A large one-byte-encoded file (``raw`` its head) parsed chunk by chunk, as
+    :func:`_parse` parses it whole when every chunk is a clean table; None otherwise (the
+    caller then parses the whole file)."""
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff", b"\x00\x00\xfe\xff")):
+        return None  # UTF-16 and UTF-32: read whole
+    try:
+        size = os.stat(path).st_size
+    except OSError:
+        return None
+    text = decode_text(raw)
+    if size <= STREAM_BYTES or text is None:
+        return None
+    found = _header_and_start(whole_lines(text))
+    if found is None:
+        return None
+    header, start, conv = found
+    first = text[start : start + 4096].splitlines()[0]
+    ncol = len(_split(first, conv[0], conv[1]))
+    names = _column_names(header, conv, ncol)
+    if ncol > 3 or (ncol == 3 and not names):
+        return None
+    breaks = len(_LINE_BREAK.findall(text[:start]))  # the data's first byte: after as many
+    at = [m.end() for m in _BREAK_BYTES.finditer(raw)][breaks - 1] if breaks else 0
+    if raw.startswith(b"\xef\xbb\xbf") and not breaks:
+        at = 3
+    commas = conv[1] or (conv[0] != "," and "," in text[start : start + 4096])
+    got = _read_chunks(path, at, conv, ncol, commas)
+    if got is None:
+        return None
+    arr, tail, dc_any, ends = got
+    tail = tail[-_TAIL_LINES:]
+    return Parsed(tail[-1], ends, header, arr, tail, conv, dc_any, False, None,
+                  np.full(len(arr), ncol), ncol, names)
+
+
+def _read_chunks(path: Path, at: int, conv: tuple[str | None, bool], ncol: int,
+                 commas: bool) -> tuple[np.ndarray, list[str], bool, bool] | None:
+    """(the rows, the last lines, whether a comma was seen, whether the file ends with a
+    line break) of the file from byte ``at``, read in chunks; None when a chunk is not clean
+    or not ASCII. The rows go into one array by column, sized from the first chunk's bytes
+    per row (pages not written to take no memory): the peak is the data and one chunk."""
+    out, n = np.empty((0, ncol), order="F"), 0
+    dc_any, tail = conv[1], ""
+    carry: list[bytes] = []  # the line a chunk ended in (a line may outrun chunks)
+    with open(path, "rb") as fh:
+        size = os.fstat(fh.fileno()).st_size
+        fh.seek(-1, 2)
+        ends = fh.read(1) in (b"\n", b"\r")
+        fh.seek(at)
+        while True:
+            chunk = fh.read(STREAM_BYTES)
+            cut = max(chunk.rfind(b"\n"), chunk.rfind(b"\r")) + 1
+            if chunk and not cut:
+                carry.append(chunk)
+                continue
+            buf = b"".join([*carry, chunk[:cut] if chunk else b""])
+            carry = [chunk[cut:]]
+            if buf.strip():
+                if not buf.isascii():
+                    return None
+                block = buf.decode("ascii").lstrip("\r\n")  # a CR LF cut between chunks
+                dc_any = dc_any or (conv[0] != "," and "," in block)
+                arr = _fast_block(block, conv, ncol, commas)
+                if arr is None:
+                    return None
+                if n + len(arr) > len(out):
+                    rows = max(int((size - at) / len(buf) * len(arr) * 1.02) + 16,
+                               2 * len(out), n + len(arr))
+                    grown = np.empty((rows, ncol), order="F")
+                    grown[:n] = out[:n]
+                    out = grown
+                out[n : n + len(arr)] = arr
+                n += len(arr)
+                tail = (tail + block[-(1 << 17):])[-(1 << 17):]
+            if not chunk:
+                break
+    if not n:
+        return None
+    return out[:n], _LINE_BREAK.split(tail.rstrip()[-(1 << 16):]), dc_any, ends
 
 
 def _parse_lines(
@@ -442,9 +542,9 @@ def _scan_from_table(
     sep = {";": "semicolon", ",": "comma", "\t": "tab", " ": "blank"}[tab.sep]
     style = f"{sep}-separated" + (", decimal commas" if tab.decimal_comma else "")
     notes.append(f"text: {tab.rows} rows, {style}, x in {ux}, z in {uz}")
-    return Scan(
-        x_mm=x * unit_factor_mm(ux),
-        z_um=z * (unit_factor_mm(uz) * 1e3),
+    return Scan(  # scaled in place: the table's columns are not used again (a copy less)
+        x_mm=np.multiply(x, unit_factor_mm(ux), out=x),
+        z_um=np.multiply(z, unit_factor_mm(uz) * 1e3, out=z),
         format=fmt,
         source=str(path),
         notes=notes,
