@@ -98,3 +98,23 @@ def test_lines_longer_than_a_chunk_are_carried_over(tmp_path, monkeypatch):
     chunked, streamed = _read(p, monkeypatch, 5)  # every chunk shorter than a line
     assert whole[0] == "scan" and streamed
     _same(whole, chunked)
+
+
+def test_the_budget_counts_a_chunked_table_as_such(tmp_path, monkeypatch):
+    """A table read in chunks is estimated at what the chunks take (2.5 x its size), so a
+    file the whole parse (6 x) could not read within the budget is read; one whose chunks
+    are not clean (a footer) would be parsed whole, and is refused then, in one line."""
+    import substrate.metrology.scan.budget as budget
+
+    good = _table(tmp_path, "good.txt")
+    bad = _table(tmp_path, "bad.txt", tail="End of data\n")
+    size = good.stat().st_size
+    monkeypatch.setattr(budget, "STREAMED_CHUNK_BYTES", 0)
+    monkeypatch.setattr(budget, "budget_bytes", lambda: (4 * size, "a test budget"))
+    got, streamed = _read(good, monkeypatch, 1000)
+    assert got[0] == "scan" and streamed
+    got, _ = _read(bad, monkeypatch, 1000)
+    assert got[0] == "error" and "over the budget" in got[1] and "--allow-large" in got[1]
+    monkeypatch.setattr(budget, "budget_bytes", lambda: (2 * size, "a test budget"))
+    got, streamed = _read(good, monkeypatch, 1000)
+    assert got[0] == "error" and "read in chunks" in got[1] and not streamed

@@ -77,11 +77,12 @@ def read_data(
         raise ScanCorrupt(f"{shown(path)}: the file is empty")
     is_text = text.decode_text(head) is not None
     _refuse_shapeless(path, head, size, is_text)
-    check_memory(path, head, size, text=is_text)
-    reader = _reader(path, head, size, is_text)
+    reader = _reader(path, head, size, is_text)  # the readers look at the first bytes only
     if reader is None:
         raise ScanNotRecognised(f"{shown(path)}: no reader knows this file (tried "
                                 f"{', '.join(r.format for r in READERS)})")
+    check_memory(path, head, size, text=is_text,
+                 streamed=reader is text and size > text.STREAM_BYTES)
     out = reader.read(path, head, x_unit=x_unit, z_unit=z_unit, row=row,
                       z_column=z_column, pixel_um=pixel_um)
     out.source = shown(path)

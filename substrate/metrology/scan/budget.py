@@ -18,7 +18,7 @@ from pathlib import Path
 
 from ...errors import ScanError
 
-__all__ = ["MEMORY_FRACTION", "TEXT_FACTOR", "BINARY_FACTOR", "INFLATED_FACTOR",
+__all__ = ["MEMORY_FRACTION", "TEXT_FACTOR", "STREAMED_FACTOR", "BINARY_FACTOR", "INFLATED_FACTOR",
            "POINT_BYTES", "allow_large", "budget_bytes", "check_grid", "check_memory",
            "estimate_bytes"]
 
@@ -26,6 +26,9 @@ __all__ = ["MEMORY_FRACTION", "TEXT_FACTOR", "BINARY_FACTOR", "INFLATED_FACTOR",
 MEMORY_FRACTION = 0.5
 #: peak memory of reading a text scan, per byte of the file (bytes, text, numbers, columns)
 TEXT_FACTOR = 6.0
+#: per byte of a text table read in chunks (the columns, their scaled copies), and the
+#: chunk's own working memory (bytes; bench/bench_text_read.py: 1.6 x a 107 MB file)
+STREAMED_FACTOR, STREAMED_CHUNK_BYTES = 2.5, 128 << 20
 #: per byte of a binary file (the bytes, the heights as read, as doubles, NaN-filled)
 BINARY_FACTOR = 5.0
 #: per inflated byte of a ZIP container's members (the member read whole, then as doubles)
@@ -96,13 +99,18 @@ def _inflated(path: Path) -> int | None:
     return sum(max(i.file_size, 0) for i in infos)
 
 
-def estimate_bytes(path: Path, head: bytes, size: int, *, text: bool) -> tuple[int, str]:
-    """(peak memory to read the file, in bytes; what the estimate is based on)."""
+def estimate_bytes(path: Path, head: bytes, size: int, *, text: bool,
+                   streamed: bool = False) -> tuple[int, str]:
+    """(peak memory to read the file, in bytes; what the estimate is based on);
+    ``streamed``: a text table the reader parses in chunks."""
     if head.startswith(b"PK\x03\x04"):
         inflated = _inflated(path)
         if inflated is not None:
             return (int(size + INFLATED_FACTOR * inflated),
                     f"its ZIP members inflate to {_gb(inflated)}")
+    if streamed:
+        return (int(STREAMED_FACTOR * size + STREAMED_CHUNK_BYTES),
+                f"a text table of {_gb(size)} read in chunks")
     factor = TEXT_FACTOR if text else BINARY_FACTOR
     return int(factor * size), f"{'text' if text else 'binary data'} of {_gb(size)}"
 
@@ -111,11 +119,12 @@ def _gb(n: float) -> str:
     return f"{n / 1e9:.3g} GB" if n >= 1e8 else f"{n / 1e6:.3g} MB"
 
 
-def check_memory(path: Path, head: bytes, size: int, *, text: bool) -> None:
+def check_memory(path: Path, head: bytes, size: int, *, text: bool,
+                 streamed: bool = False) -> None:
     """Refuse, in one line, a file whose reading would take more than the budget."""
     if _STATE["allow_large"]:
         return
-    need, why = estimate_bytes(path, head, size, text=text)
+    need, why = estimate_bytes(path, head, size, text=text, streamed=streamed)
     budget, what = budget_bytes()
     if need > budget:
         raise ScanError(f"{path}: reading it would take about {_gb(need)} of memory ({why}), "

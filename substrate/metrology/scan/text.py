@@ -12,6 +12,7 @@ Other text (a height matrix, an x, y, z map) is not a table here: SurfaceTopogra
 
 from __future__ import annotations
 
+import contextlib
 import io
 import math
 import os
@@ -77,6 +78,10 @@ def parse_table(path: Path, raw: bytes) -> Parsed | None:
         streamed = _parse_streamed(path, raw)
         if streamed is not None:
             return streamed
+        from .budget import check_memory
+
+        with contextlib.suppress(OSError):  # read whole: the whole parse's estimate holds
+            check_memory(path, raw, os.stat(path).st_size, text=True)
         raw = read_bytes(path)
     text = decode_text(raw)
     return _parse(text) if text is not None else None
