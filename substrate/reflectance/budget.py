@@ -1,7 +1,8 @@
 """The memory a reflectance input may take: estimated from its header before anything of its
 size is allocated, and refused in one line above the budget.
 
-The budget is ``BUDGET_FRACTION`` of the machine's physical memory (``os.sysconf``), or what
+The budget is ``BUDGET_FRACTION`` of the machine's physical memory (``os.sysconf``), and of
+the address space left when the process runs under a limit (``ulimit -v``), or what
 ``SUBSTRATE_MEMORY_BUDGET`` (bytes) says; ``--allow-large`` (``allow_large=True``) lifts it.
 """
 
@@ -19,25 +20,51 @@ BUDGET_FRACTION = 0.4
 _FALLBACK_BYTES = 4 << 30
 
 
-def memory_budget() -> int:
-    """Bytes one reflectance input may take (module doc)."""
+def _vm_size() -> int:
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("VmSize:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0
+
+
+def _budget() -> tuple[int, str]:
+    """(bytes one reflectance input may take, what they are a share of)."""
     env = os.environ.get("SUBSTRATE_MEMORY_BUDGET", "")
     if env.isdigit() and len(env) < 20:
-        return int(env)
+        return int(env), "SUBSTRATE_MEMORY_BUDGET"
     try:
         total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (ValueError, OSError, AttributeError):
         total = 0
-    return int(total * BUDGET_FRACTION) if total > 0 else _FALLBACK_BYTES
+    out = int(total * BUDGET_FRACTION) if total > 0 else _FALLBACK_BYTES
+    what = f"{BUDGET_FRACTION:.0%} of this machine's memory"
+    try:
+        import resource
+
+        soft, unlimited = resource.getrlimit(resource.RLIMIT_AS)[0], resource.RLIM_INFINITY
+    except (ImportError, OSError, ValueError):
+        soft = unlimited = -1
+    if soft != unlimited:
+        room = int(max(soft - _vm_size(), 0) * BUDGET_FRACTION)  # under ``ulimit -v``
+        if room < out:
+            out, what = room, (f"{BUDGET_FRACTION:.0%} of the address space left under the "
+                               "process's limit")
+    return out, what
+
+
+def memory_budget() -> int:
+    """Bytes one reflectance input may take (module doc)."""
+    return _budget()[0]
 
 
 def check_memory(path, need: int, what: str, allow_large: bool = False) -> None:
     """Refuse ``need`` bytes for ``what`` of ``path`` above the budget, unless allowed."""
-    budget = memory_budget()
+    budget, why = _budget()
     if need > budget and not allow_large:
-        env = os.environ.get("SUBSTRATE_MEMORY_BUDGET", "")
-        why = ("SUBSTRATE_MEMORY_BUDGET" if env.isdigit() and len(env) < 20
-               else f"{BUDGET_FRACTION:.0%} of this machine's memory")
         raise ReflectanceError(
             f"{path}: reading {what} needs about {need / 2**30:.1f} GiB of memory, above "
             f"the budget of {budget / 2**30:.1f} GiB ({why}); use a smaller capture or "

@@ -151,6 +151,19 @@ def test_the_budget_follows_an_address_space_limit():
     assert 0 < int(r.stdout) < 1.5 * 2**30
 
 
+def test_the_reflectance_budget_follows_an_address_space_limit():
+    """Under ``ulimit -v 4194304`` the reflectance inputs' budget was 40 % of the machine's
+    memory (9.4 GiB here), so 8 .lp images of 10000 x 8000 px passed it and ran out of
+    memory; it is now 40 % of the address space left."""
+    code = ("import resource; resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30)); "
+            "from substrate.reflectance.budget import _budget; print(*_budget(), sep='|')")
+    env = {k: v for k, v in os.environ.items() if k != "SUBSTRATE_MEMORY_BUDGET"}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env={**env, "PYTHONPATH": str(ROOT)})
+    n, what = r.stdout.strip().split("|")
+    assert 0 < int(n) < 0.4 * 2**32 and "address space" in what
+
+
 def test_a_gib_of_zeros_is_refused_from_its_first_bytes(tmp_path):
     p = tmp_path / "zeros.bin"
     with open(p, "wb") as fh:
