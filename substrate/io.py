@@ -109,12 +109,21 @@ def read_input(path: str | Path, *, limit: int, what: str,
     except OSError as e:
         raise refuse(_reason(e)) from None
     with os.fdopen(fd, "rb", closefd=True) as fh:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
+        now = os.fstat(fd)
+        if not stat.S_ISREG(now.st_mode):
             raise refuse("not a regular file")
+        # read(n) allocates n bytes first: ask for what the file holds (and one byte more, to
+        # see it grow past the cap), not for the cap (a 4.8 GB request for a 2 x 2 px PTM
+        # was a MemoryError under ``ulimit -v 4194304``)
+        n = min(limit, max(now.st_size, st.st_size)) + 1
         try:
-            return fh.read(limit + 1 if head is None else head), st.st_size
+            data = fh.read(n if head is None else min(head, n))
         except OSError as e:
             raise refuse(_reason(e)) from None
+        if head is None and len(data) > limit:
+            raise error(f"{path}: more than {limit:,} bytes is too large for a {what} (the "
+                        f"cap for {what}s is {limit:,} bytes, {limit / 1024**3:.3g} GiB)")
+        return data, st.st_size
 
 
 #: the temporaries :func:`atomic_path` made and has not yet renamed or removed (their names)

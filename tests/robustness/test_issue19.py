@@ -164,6 +164,19 @@ def test_the_reflectance_budget_follows_an_address_space_limit():
     assert 0 < int(n) < 0.4 * 2**32 and "address space" in what
 
 
+def test_a_small_file_under_a_large_cap_reads_under_an_address_space_limit(tmp_path):
+    """read_input asked read() for the cap (a PTM's is 4.8 GB), which allocates it first: a
+    2 x 2 px PTM was 'out of memory' under ``ulimit -v 4194304``."""
+    p = tmp_path / "small.bin"
+    p.write_bytes(b"PTM_1.2\n" * 10)
+    code = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30)); "
+            "from substrate.io import read_input; "
+            "raw, n = read_input(sys.argv[1], limit=6 << 30, what='file'); print(len(raw), n)")
+    r = subprocess.run([sys.executable, "-c", code, str(p)], capture_output=True, text=True,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.stdout.split() == ["80", "80"], r.stderr[-400:]
+
+
 def test_a_gib_of_zeros_is_refused_from_its_first_bytes(tmp_path):
     p = tmp_path / "zeros.bin"
     with open(p, "wb") as fh:
