@@ -98,17 +98,39 @@ def _as_interrupt(signum: int, frame: object) -> None:
         raise KeyboardInterrupt
 
 
+def _unraisable(hook):
+    """``sys.unraisablehook`` while a command runs: an interrupt that landed in a finalizer
+    or a weak reference's callback (Python prints it as "Exception ignored in ..." and
+    drops it: a SIGTERM at stage 1 of a 999-part panel was lost so) is delivered again, to
+    the main thread at its next bytecode, and nothing is printed."""
+    def again(u):
+        if isinstance(u.exc_value, KeyboardInterrupt):
+            import _thread
+
+            # from another thread, a little later: raised here, it would be ignored again
+            t = threading.Timer(0.01, _thread.interrupt_main,
+                                (_STOPPED[-1] if _STOPPED else signal.SIGINT,))
+            t.daemon = True
+            t.start()
+            return
+        hook(u)
+    return again
+
+
 @contextlib.contextmanager
 def _signals_as_interrupt():
     """SIGTERM and SIGHUP handled as Ctrl-C while the command runs (main thread only)."""
     old = {}
+    hook = sys.unraisablehook
     if threading.current_thread() is threading.main_thread():
         old = {s: signal.signal(s, _as_interrupt) for s in _SIGNAL_EXITS}
+        sys.unraisablehook = _unraisable(hook)
     try:
         yield
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+        sys.unraisablehook = hook
 
 
 class _OncePerKind(logging.Filter):

@@ -419,6 +419,33 @@ def test_an_interrupt_as_a_temporary_is_made_leaves_nothing(tmp_path, monkeypatc
     assert not list(out.glob(".*.part"))
 
 
+@pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_an_interrupt_landing_in_a_weakref_callback_is_not_lost(monkeypatch, capsys, sig,
+                                                                 code):
+    """A signal whose handler raises in a weak reference's callback (fiducial_plan's cache,
+    at stage 1 of a 999-part panel) was printed as "Exception ignored in ..." with its
+    traceback, and the run went on. Here the signal is raised inside such a callback."""
+    import weakref
+
+    from substrate.cli import spec
+
+    def run(args):
+        class Thing:
+            pass
+
+        x = Thing()
+        ref = weakref.ref(x, lambda _: signal.raise_signal(sig))  # noqa: F841 (kept alive)
+        del x  # the callback runs; the handler's KeyboardInterrupt is raised in it
+        for _ in range(200):
+            time.sleep(0.005)  # ... and is delivered again here
+        return 0
+
+    monkeypatch.setattr(spec, "run", run)
+    code_ = main(["spec", "--preset", "1.0mm"])
+    err = capsys.readouterr().err
+    assert code_ == code and "Exception ignored" not in err and "Traceback" not in err
+
+
 def test_a_killed_runs_cache_folder_is_swept(tmp_path):
     from substrate.cli.main import _sweep_caches
 
