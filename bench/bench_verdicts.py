@@ -22,6 +22,7 @@ Run from the repository root::
     .venv/bin/python bench/bench_verdicts.py --quick              # 24 scans
     .venv/bin/python bench/bench_verdicts.py --tree /work/wt-h18  # judge another worktree
     .venv/bin/python bench/bench_verdicts.py --json out.json --keep DIR
+    .venv/bin/python bench/bench_verdicts.py --polarity master   # scans of masters' caps
 """
 
 from __future__ import annotations
@@ -62,6 +63,18 @@ def plan(n: int, seed: int):
         seed_i = int(rng.integers(1 << 30))
         out.append((f"{i:03d}-{kind}-{bad or 'good'}", design, kind, bad, seed_i))
     return out
+
+
+def strata(n: int, seed: int) -> list[float]:
+    """The n scans' lateral scale errors drawn stratified: one from each of n equally likely
+    slices of the same normal (sigma ``cs.LATERAL_SIGMA``), in random order. The dimples of
+    a scan share its scale error, so with independent draws a few scans decide the coverage
+    of the radius (seed 18's first 60 draws hold 8 beyond 2 sigma, where 2.7 are expected);
+    stratified, the sample holds the distribution's tails in their share."""
+    from scipy.stats import norm
+
+    order = np.random.default_rng([seed, 1]).permutation(n)
+    return [float(norm.ppf((k + 0.5) / n) * cs.LATERAL_SIGMA) for k in order]
 
 
 def _excluded(case) -> set[int]:
@@ -109,17 +122,26 @@ def run(args) -> int:
     # the operator states the instruments' lateral calibration (what the scans were drawn with)
     extra = ["--lateral-u-pct", f"{args.lateral_u_pct:g}"] if args.lateral_u_pct else []
     t0 = time.time()
-    for name, dk, kind, bad, seed in plan(n, args.seed):
+    cases = plan(n, args.seed)
+    scale = strata(len(cases), args.seed) if args.stratified_scale else [None] * len(cases)
+    for (name, dk, kind, bad, seed), lat_err in zip(cases, scale, strict=True):
+        if args.only and not any(o in name for o in args.only):
+            continue
         rng = np.random.default_rng(seed)
         f = facts[dk]
-        make = cs.random_line if kind == "line" else cs.random_map
-        case = make(rng, f, name, bad).write(work)
+        if kind == "line":
+            case = cs.random_line(rng, f, name, bad, lateral_err=lat_err,
+                                  polarity=args.polarity).write(work)
+        else:
+            case = cs.random_map(rng, f, name, bad, polarity=args.polarity,
+                                 lateral_err=lat_err).write(work)
         code, res, text = sc.run_check(case, dfiles[dk], *extra, pythonpath=tree)
         right, why = sc.judge(case, code, res)
         verdict = res.get("verdict") if res else "-"
         bowed = case.part.form.pv_um >= 1.0
+        lat = case.setup.lateral_err / cs.LATERAL_SIGMA  # the scale error's draw, in sigmas
         for q, ok, z in coverage(case, res, f) if res else []:
-            cov.append((q, ok, bowed, z))
+            cov.append((q, ok, bowed, z, kind, lat, name))
         rows.append(dict(case=name, design=dk, truth=case.truth, verdict=verdict, exit=code,
                          right=right, why=why, tags=list(case.tags), bowed=bowed,
                          error=None if res else text.strip().splitlines()[-1:]))
@@ -128,7 +150,8 @@ def run(args) -> int:
     report(rows, cov, tree, time.time() - t0)
     if args.json:
         Path(args.json).write_text(json.dumps({"tree": tree, "rows": rows, "coverage": [
-            dict(quantity=q, held=ok, bowed=b, err_over_U=z) for q, ok, b, z in cov]},
+            dict(quantity=q, held=ok, bowed=b, err_over_U=z, kind=k, lateral_sigmas=lat,
+                 case=c) for q, ok, b, z, k, lat, c in cov]},
             indent=1, default=str))
     return 0
 
@@ -164,6 +187,19 @@ def report(rows, cov, tree, secs):
         pct = lambda s: f"{100 * sum(c[1] for c in s) / len(s):.1f}" if s else "-"  # noqa: E731
         print(f"| {q} | {sum(c[1] for c in a)} / {len(a)} | {pct(a)} | "
               f"{sum(c[1] for c in b)} / {len(b)} | {pct(b)} | {zmax:.1f} |")
+    # the dimples of one scan share its scale error: a scan drawn beyond 2 sigma takes all of
+    # them outside a k = 2 interval together, so a few scans swing the fraction
+    print("\n| quantity | lines | maps | scans drawn within 2 sigma of scale | beyond | "
+          "scans beyond |")
+    print("|---|---|---|---|---|---|")
+    frac = lambda s: f"{sum(c[1] for c in s)}/{len(s)}" if s else "-"  # noqa: E731
+    for q in ("sag", "radius", "position"):
+        a = [c for c in cov if c[0] == q]
+        out = sorted({c[6] for c in a if abs(c[5]) > 2})
+        print(f"| {q} | {frac([c for c in a if c[4] == 'line'])} | "
+              f"{frac([c for c in a if c[4] == 'map'])} | "
+              f"{frac([c for c in a if abs(c[5]) <= 2])} | "
+              f"{frac([c for c in a if abs(c[5]) > 2])} | {len(out)} |")
 
 
 def main() -> int:
@@ -176,6 +212,12 @@ def main() -> int:
                    help="passed to the check: the scans' lateral scale error is drawn with "
                    "this standard deviation (default %(default)g %%; 0: the checker's own "
                    "default)")
+    p.add_argument("--polarity", default="substrate", choices=["substrate", "master"],
+                   help="the part scanned: a substrate's dimples or a master's caps")
+    p.add_argument("--stratified-scale", action="store_true",
+                   help="draw the scans' lateral scale errors stratified (see strata)")
+    p.add_argument("--only", nargs="+", help="run only the cases whose name contains one "
+                   "of these (the plan, and so every case's scan, stays the same)")
     p.add_argument("--json", help="write the rows and coverage records here")
     p.add_argument("--keep", help="write the scans into this folder (kept)")
     return run(p.parse_args())

@@ -80,13 +80,16 @@ def test_every_sheet_reference_names_the_sheet_its_table_is_on(sheets, name):
         texts = [p.extract_text() for p in pdf.pages]
     first = {k: next(i for i, t in enumerate(texts, 1) if mark in t) for k, mark in (
         ("order", "spec sheet, order"), ("fiducials", "Fiducials (mm): part coordinates"),
-        ("acceptance", "10 Acceptance"), ("height_maps", "Which CAD form"))}
+        ("acceptance", "10 Acceptance"), ("height_maps", "Which CAD form"),
+        ("route", "spec sheet, route and tool"))}
     sheets_ = data["sheets"]
     assert sheets_["total"] == len(texts)
     assert sheets_["order"] == first["order"] and sheets_["fiducials"] == first["fiducials"]
     assert sheets_["acceptance"] == first["acceptance"]
+    assert sheets_["route"] == first["route"]
     flat = " ".join(" ".join(t.split()) for t in texts)
-    assert "<<sheet:" not in flat and "page 3" not in flat
+    assert "<<sheet:" not in flat and "page 3" not in flat and "route page" not in flat
+    assert f"(route: sheet {first['route']})" in flat
     assert f"coordinates: sheet {first['fiducials']}" in flat
     assert f"the order (sheet {first['order']}) has the rest" in flat
 
@@ -145,11 +148,7 @@ def test_the_sheets_of_coupons_wafers_a_panel_and_a4_keep_their_layout(tmp_path,
     fids = [f.to_dict() for f in place_fiducials(d)]
     data = spec_data(d, {}, fiducials=fids)
     path = write_spec_pdf(d, data, tmp_path / "s.pdf")
-    faults = pdf_layout.faults(path)
-    if name == "wafer150":  # known: at 1:5 leaders of the crowded bottom-left run through
-        faults = [f for f in faults  # the flat's label and the origin's (no overlap)
-                  if "crosses 'SEMI M1 flat" not in f and "crosses 'O (0, 0)'" not in f]
-    assert faults == []
+    assert pdf_layout.faults(path) == []
     with pdfplumber.open(path) as pdf:
         assert min(c["size"] for p in pdf.pages for c in p.chars if c["upright"]) >= 7 - 1e-6
         flat = " ".join(" ".join(p.extract_text().split()) for p in pdf.pages)
@@ -163,3 +162,22 @@ def test_the_sheets_of_coupons_wafers_a_panel_and_a4_keep_their_layout(tmp_path,
         want = (f"{ln}: all {n} whole dimples it crosses" if n < 5 else
                 f"{ln}: at least 5 of the {n} whole dimples it crosses")
         assert want in flat
+
+
+@pytest.mark.parametrize("name", ["1.0mm", "2.3mm"])
+def test_no_sheet_is_a_near_empty_continuation(sheets, name):
+    """Each sheet carries more than a stray row of the one before it (page 1 of the default
+    and of A4 ran over by one lighting row onto a sheet of its own)."""
+    import pypdfium2 as pdfium
+
+    path, _ = sheets[name]
+    doc = pdfium.PdfDocument(str(path))
+    try:
+        for i in range(len(doc)):
+            page = doc[i]
+            w, h = page.get_size()
+            # between the header (title, 'sheet n of m') and the footer's title block
+            body = page.get_textpage().get_text_bounded(0, 50, w, h - 45).split()
+            assert len(body) > 20, (i + 1, " ".join(body))
+    finally:
+        doc.close()

@@ -38,7 +38,7 @@ from ...model.design import Design, Tolerances
 from ...model.polarity import Polarity
 from ..scan import AreaMap
 from .areal_dimple import Features, fit_dimple
-from .areal_fit import block_means, deep_regions, fit_rigid, robust_plane
+from .areal_fit import apply_rigid, block_means, deep_regions, fit_rigid, positions, robust_plane
 from .areal_marks import agreement, use_marks
 from .decision import K, measured, worst
 from .defects import Spikes, dedupe, spike_note
@@ -80,6 +80,14 @@ class _Frame:
         if self.mirror:
             xy[..., 0] = self.W - xy[..., 0]
         return xy + self.shift
+
+    def in_part(self, img: np.ndarray) -> np.ndarray:
+        """An image over the map's grid (x by y) turned so part x and y increase along its
+        axes, as a figure drawn in part coordinates needs (a master's file frame runs x
+        backwards)."""
+        if (self.dx < 0) != self.mirror:
+            img = img[::-1]
+        return img[:, ::-1] if self.dy < 0 else img
 
     def to_map(self, xy: np.ndarray) -> np.ndarray:
         xy = np.array(xy, float) - self.shift
@@ -264,25 +272,23 @@ def _register(dimples: list[DimpleResult], centres: np.ndarray, u_c: np.ndarray,
     keep = np.ones(len(sites), bool)
     for _ in range(3):
         prm, cov = fit_rigid(sites[keep], centres[keep])
-        pred = _apply(prm, sites, sites[keep].mean(axis=0))
+        pred = apply_rigid(prm, sites, sites[keep].mean(axis=0))
         err = np.hypot(*(centres - pred).T)
         lim = max(4 * 1.4826 * float(np.median(err[keep])), 2 * tol.pitch_um * 1e-3, 1e-4)
         new = err <= lim
         if new.sum() < 3 or np.array_equal(new, keep):
             break
         keep = new
-    c0 = sites[keep].mean(axis=0)
-    pred = _apply(prm, sites, c0)
     cum = cumulative_limit_um(design)
     out["cumulative_pitch_um"] = cum
-    for i, d in enumerate(dimples):
-        dx, dy = (centres[i] - pred[i]) * 1e3
-        J = np.array([[1, 0, -(sites[i, 1] - c0[1])], [0, 1, sites[i, 0] - c0[0]]])
-        u_reg = np.sqrt(np.clip(np.diag(J @ cov @ J.T), 0, None)) * 1e3
-        u_lat = float(np.hypot(*(centres[i] - c0))) * lat * 1e3
-        ux, uy = math.hypot(u_c[i, 0] * 1e3, u_reg[0]), math.hypot(u_c[i, 1] * 1e3, u_reg[1])
-        q = measured(math.hypot(dx, dy), {"fit": math.hypot(ux, uy) / math.sqrt(2),
-                                          "lateral": u_lat}, None, cum)
+    got = positions(sites, centres, u_c, keep, lat, cum)
+    off = keep & np.array([q.verdict == "fail" for q, _ in got])
+    if off.any() and (keep & ~off).sum() >= 4:  # a dimple proven off its site is no
+        keep = keep & ~off                      # reference for the others' registration
+        got = positions(sites, centres, u_c, keep, lat, cum)
+    prm, cov = fit_rigid(sites[keep], centres[keep])
+    c0 = sites[keep].mean(axis=0)
+    for d, (q, (dx, dy)) in zip(dimples, got, strict=True):
         d.quantities["position_um"] = q
         d.position_um = q.value
         d.notes.append(f"centre {dx:+.2f}, {dy:+.2f} um from its lattice site")
@@ -319,10 +325,6 @@ def _neighbours(sites: np.ndarray, centres: np.ndarray, u_c: np.ndarray, p: floa
     return out
 
 
-def _apply(prm: np.ndarray, sites: np.ndarray, c0: np.ndarray) -> np.ndarray:
-    d = sites - c0
-    return sites + prm[:2] + prm[2] * np.column_stack([-d[:, 1], d[:, 0]])
-
 
 def _missing(dimples: list[DimpleResult], zl: np.ndarray, frac: np.ndarray, XY: np.ndarray,
              fr: _Frame, m: AreaMap, design: Design, reg: dict[str, Any]) -> None:
@@ -339,7 +341,7 @@ def _missing(dimples: list[DimpleResult], zl: np.ndarray, frac: np.ndarray, XY: 
                          axis=1)]
     if not len(sites):
         return
-    pred = _apply(prm, sites, c0)
+    pred = apply_rigid(prm, sites, c0)
     inside = np.all((pred >= lo) & (pred <= hi), axis=1)
     have = np.array([[d.x_mm, d.y_mm] for d in dimples]) if dimples else np.zeros((0, 2))
     step = abs(XY[0, 1, 0] - XY[0, 0, 0]) if zl.shape[0] > 1 else abs(fr.dx)
@@ -449,6 +451,13 @@ def check_map(
     cap = design.cap
     a = cap.rim_radius_mm
     lat = opts.lateral_u_pct / 100
+    px = max(abs(m.dx_mm), abs(m.dy_mm))
+    if px > a / 5:  # as a line's step: ten samples across a dimple at the least
+        from ...errors import ScanError
+
+        raise ScanError(f"{m.source}: its pixel of {px * 1e3:.4g} um is too coarse to resolve "
+                        f"a dimple {2 * a:g} mm across (at most {a / 5 * 1e3:.4g} um: ten "
+                        "pixels across it)")
     fr = _Frame(m, design, origin, map_frame)
     say = progress if (progress and m.points > 4_000_000) else (lambda s: None)
     say(f"{m.source}: {m.shape[0]} x {m.shape[1]} map: coarse view")
@@ -471,7 +480,7 @@ def check_map(
     reg.pop("_transform", None)
     out = _areal_result(m, design, tol, opts, dimples, partial, skipped, reg, pol, pol_src,
                         (plane, sig, n_land, u_b, u_m), zl, XY, fr, b)
-    _land_result(out, land, design, form, XY)
+    _land_result(out, land, design, form, XY, fr)
     doubt = agreement(marks, reg, tol.pitch_um)
     if doubt:
         out.reasons.append(doubt)
@@ -490,7 +499,7 @@ def check_map(
 
 
 def _land_result(out: CheckResult, land: dict[str, Any], design: Design, form: PlateForm,
-                 XY: np.ndarray) -> None:
+                 XY: np.ndarray, fr: _Frame) -> None:
     """The plate's form and the land (its annuli about the dimples) against the order's land
     flatness, into the result."""
     found = dedupe(land["defects"])
@@ -506,7 +515,7 @@ def _land_result(out: CheckResult, land: dict[str, Any], design: Design, form: P
     lin = np.column_stack([np.ones(grid.size), XY[0].ravel(), XY[1].ravel()])
     cc, *_ = np.linalg.lstsq(lin, grid.ravel(), rcond=None)
     step = max(1, int(math.ceil(max(grid.shape) / 200)))
-    out._form_map = ((grid - (lin @ cc).reshape(grid.shape))[::step, ::step] * 1e3)
+    out._form_map = fr.in_part((grid - (lin @ cc).reshape(grid.shape))[::step, ::step] * 1e3)
     if out.verdict != "none":
         out.verdict = worst([out.verdict, verdict])
 
@@ -551,7 +560,7 @@ def _areal_result(m: AreaMap, design: Design, tol: Tolerances, opts: CheckOption
         polarity=pol, polarity_source=pol_src, tolerances=tol, design=design,
         reasons=reasons, notes=[], skipped=skipped, kind="areal", partial=partial,
         uncertainty={"k": K, "lateral_u_pct": opts.lateral_u_pct, "z_u_pct": opts.z_u_pct},
-        _overview=(-zl[::step, ::step] * 1e3 * 1.0,
+        _overview=(fr.in_part(-zl[::step, ::step] * 1e3),
                    (float(ext[:, 0].min()), float(ext[:, 0].max()),
                     float(ext[:, 1].min()), float(ext[:, 1].max()))),
     )

@@ -217,8 +217,11 @@ LINE_DEFECTS = ["shallow", "deep", "radius", "bump", "pit", "scratch", "shrink"]
 MAP_DEFECTS = [*LINE_DEFECTS, "astigmatic", "displaced", "land-bump", "land-debris"]
 
 
-def random_line(rng, f: sc.Facts, name: str, bad: str | None) -> sc.Case:
-    """A stylus line along a lattice row of a random plate and set-up."""
+def random_line(rng, f: sc.Facts, name: str, bad: str | None,
+                lateral_err: float | None = None, polarity: str = "substrate") -> sc.Case:
+    """A stylus line along a lattice row of a random plate and set-up (``lateral_err``: the
+    instrument's scale error in place of the one drawn, the draws staying the same; of a
+    substrate's dimples or a master's caps)."""
     rows = len(np.unique(np.round(f.sites[:, 1], 6)))
     row = int(rng.integers(-(rows // 2) + 1, rows // 2))
     n = int(rng.choice([3, 4, 5, 0]))  # 0: the whole row
@@ -226,10 +229,10 @@ def random_line(rng, f: sc.Facts, name: str, bad: str | None) -> sc.Case:
     (x0, y0), length = sc.row_line(f, row, n=n or None)
     form = _random_form(rng, pv, (x0 + length / 2, y0 + rng.uniform(-2, 2)),
                         (length / 2, length / 2)) if pv else ph.Form()
-    part = nominal(f, form=form)
+    part = nominal(f, polarity, form=form)
     named = at = None
     if bad == "shrink":
-        part = nominal(f, form=form, shrink_pct=rng.uniform(0.5, 1.0),
+        part = nominal(f, polarity, form=form, shrink_pct=rng.uniform(0.5, 1.0),
                        about=tuple(f.sites.mean(0)))
         named, n = "pitch|position|scale", 0
     elif bad:
@@ -239,6 +242,8 @@ def random_line(rng, f: sc.Facts, name: str, bad: str | None) -> sc.Case:
               noise_um=rng.uniform(0.003, 0.03), spikes=int(rng.integers(0, 6)),
               spike_um=rng.uniform(10, 60), drift_um_per_mm=rng.uniform(-0.3, 0.3),
               lateral_err=rng.normal(0, LATERAL_SIGMA), seed=int(rng.integers(1 << 30)))
+    if lateral_err is not None:
+        kw["lateral_err"] = lateral_err
     fmt = "dektak" if rng.random() < 0.7 else "text"
     case = sc.line_case(name, "fail" if bad else "pass", part, f, f"{name}.csv", row=row,
                         n=n or None, step_um=float(rng.choice([0.5, 1.0])), fmt=fmt, **kw)
@@ -248,8 +253,10 @@ def random_line(rng, f: sc.Facts, name: str, bad: str | None) -> sc.Case:
     return case
 
 
-def random_map(rng, f: sc.Facts, name: str, bad: str | None) -> sc.Case:
-    """An optical areal map of a patch of a random plate and set-up."""
+def random_map(rng, f: sc.Facts, name: str, bad: str | None,
+               polarity: str = "substrate", lateral_err: float | None = None) -> sc.Case:
+    """An optical areal map of a patch of a random plate and set-up (of a substrate's
+    dimples, or of a master's caps standing up; ``lateral_err`` as for a line)."""
     box = map_box(f, cols=int(rng.integers(3, 5)), rows=int(rng.integers(3, 5)))
     shift = rng.uniform(-0.5, 0.5, 2) * f.pitch_mm
     box = (box[0] + shift[0], box[1] + shift[1], box[2] + shift[0], box[3] + shift[1])
@@ -258,10 +265,11 @@ def random_map(rng, f: sc.Facts, name: str, bad: str | None) -> sc.Case:
     pv = rng.uniform(1, 5) if rng.random() < 0.75 else 0.0
     form = _random_form(rng, pv, centre, half) if pv else ph.Form()
     rot = rng.uniform(-0.05, 0.05)
-    part = nominal(f, form=form, rotate_deg=rot, about=centre)
+    part = nominal(f, polarity, form=form, rotate_deg=rot, about=centre)
     named = at = None
     if bad == "shrink":
-        part = nominal(f, form=form, shrink_pct=rng.uniform(0.5, 1.0), about=centre)
+        part = nominal(f, polarity, form=form, shrink_pct=rng.uniform(0.5, 1.0),
+                       about=centre)
         box = (f.field_min[0] - 0.3, f.field_min[1] - 0.3, f.field_max[0] + 0.3,
                f.field_max[1] + 0.3)
         named = "pitch|position|scale"
@@ -280,6 +288,8 @@ def random_map(rng, f: sc.Facts, name: str, bad: str | None) -> sc.Case:
               noise_um=rng.uniform(0.002, 0.02), spikes=int(rng.integers(0, 40)),
               spike_um=rng.uniform(5, 40), lateral_err=rng.normal(0, LATERAL_SIGMA),
               seed=int(rng.integers(1 << 30)))
+    if lateral_err is not None:
+        kw["lateral_err"] = lateral_err
     acc = float(rng.uniform(20, 32))
     fmt = "x3p" if rng.random() < 0.8 else "gwyddion"
     case = sc.map_case(name, "fail" if bad else "pass", part, f,
