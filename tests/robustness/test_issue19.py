@@ -151,6 +151,32 @@ def test_the_budget_follows_an_address_space_limit():
     assert 0 < int(r.stdout) < 1.5 * 2**30
 
 
+def test_the_reflectance_budget_follows_an_address_space_limit():
+    """Under ``ulimit -v 4194304`` the reflectance inputs' budget was 40 % of the machine's
+    memory (9.4 GiB here), so 8 .lp images of 10000 x 8000 px passed it and ran out of
+    memory; it is now 40 % of the address space left."""
+    code = ("import resource; resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30)); "
+            "from substrate.reflectance.budget import _budget; print(*_budget(), sep='|')")
+    env = {k: v for k, v in os.environ.items() if k != "SUBSTRATE_MEMORY_BUDGET"}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env={**env, "PYTHONPATH": str(ROOT)})
+    n, what = r.stdout.strip().split("|")
+    assert 0 < int(n) < 0.4 * 2**32 and "address space" in what
+
+
+def test_a_small_file_under_a_large_cap_reads_under_an_address_space_limit(tmp_path):
+    """read_input asked read() for the cap (a PTM's is 4.8 GB), which allocates it first: a
+    2 x 2 px PTM was 'out of memory' under ``ulimit -v 4194304``."""
+    p = tmp_path / "small.bin"
+    p.write_bytes(b"PTM_1.2\n" * 10)
+    code = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30)); "
+            "from substrate.io import read_input; "
+            "raw, n = read_input(sys.argv[1], limit=6 << 30, what='file'); print(len(raw), n)")
+    r = subprocess.run([sys.executable, "-c", code, str(p)], capture_output=True, text=True,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.stdout.split() == ["80", "80"], r.stderr[-400:]
+
+
 def test_a_gib_of_zeros_is_refused_from_its_first_bytes(tmp_path):
     p = tmp_path / "zeros.bin"
     with open(p, "wb") as fh:
@@ -343,9 +369,6 @@ def test_a_warning_is_said_once_per_kind(capsys):
 
 # -- 5. signals, locks --------------------------------------------------------------------
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="known race, open: a signal in the STEP write leaves "
-                   "its .part now and then (1 of 6 runs of this pair after the io fix, 5 of "
-                   "9 before); the exit code and the traceback-free line held in every run")
 @pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
 def test_sigterm_and_sighup_end_a_build_like_ctrl_c(tmp_path, sig, code):
     out = tmp_path / "o"
@@ -366,6 +389,61 @@ def test_sigterm_and_sighup_end_a_build_like_ctrl_c(tmp_path, sig, code):
     assert "Traceback" not in err
     assert not list(out.glob(".*.part")) and not (out / "manifest.json").exists()
     assert not list(tmp.glob("substrate-cache-*"))
+
+
+def test_an_interrupt_as_a_temporary_is_made_leaves_nothing(tmp_path, monkeypatch, capsys):
+    """The race behind the leftover ``.part`` of a build killed by SIGTERM: the signal is
+    delivered to another thread of the process (OpenBLAS's), whatever the main thread's
+    mask, and Python raises it at the main thread's next bytecode, here just after the
+    temporary's ``open`` returned and before its name reached the writer."""
+    import substrate.io
+
+    real_open, fds = os.open, []
+
+    def open_then_interrupted(path, flags, *a, **k):
+        fd = real_open(path, flags, *a, **k)
+        if str(path).endswith(".part"):
+            fds.append(fd)
+            raise KeyboardInterrupt
+        return fd
+
+    out = tmp_path / "t"
+    monkeypatch.setattr(substrate.io.os, "open", open_then_interrupted)
+    try:
+        code = main(_tiles_args(out))
+    finally:
+        monkeypatch.undo()
+        for fd in fds:
+            os.close(fd)
+    assert fds and code == 130 and "interrupted" in capsys.readouterr().err
+    assert not list(out.glob(".*.part"))
+
+
+@pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_an_interrupt_landing_in_a_weakref_callback_is_not_lost(monkeypatch, capsys, sig,
+                                                                 code):
+    """A signal whose handler raises in a weak reference's callback (fiducial_plan's cache,
+    at stage 1 of a 999-part panel) was printed as "Exception ignored in ..." with its
+    traceback, and the run went on. Here the signal is raised inside such a callback."""
+    import weakref
+
+    from substrate.cli import spec
+
+    def run(args):
+        class Thing:
+            pass
+
+        x = Thing()
+        ref = weakref.ref(x, lambda _: signal.raise_signal(sig))  # noqa: F841 (kept alive)
+        del x  # the callback runs; the handler's KeyboardInterrupt is raised in it
+        for _ in range(200):
+            time.sleep(0.005)  # ... and is delivered again here
+        return 0
+
+    monkeypatch.setattr(spec, "run", run)
+    code_ = main(["spec", "--preset", "1.0mm"])
+    err = capsys.readouterr().err
+    assert code_ == code and "Exception ignored" not in err and "Traceback" not in err
 
 
 def test_a_killed_runs_cache_folder_is_swept(tmp_path):
@@ -421,9 +499,6 @@ def test_tile_names_are_checked_when_the_sheet_is_planned():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="known race, open: on SIGTERM the process pool's "
-                   "atexit hook sometimes prints an ignored OSError traceback (once in 4 "
-                   "fresh-clone CI runs); the exit code 143 held")
 def test_pool_workers_stop_with_their_parent(tmp_path):
     out = tmp_path / "t"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
