@@ -98,3 +98,20 @@ def test_line_offset_model_fits_a_line_crossing_the_row():
     fitted = line_offset_model(s, e * e, dtol=1e-6)
     assert fitted == pytest.approx(np.abs(e), abs=1e-7)
     assert math.isclose(on_apex_run_width(radius=1.0, sag=0.0), 0.0)
+
+
+def test_theil_sen_is_scipys_theilslopes():
+    """The envelope's Theil-Sen line, written out to keep scipy.stats (1.3 s to import) out
+    of a check, against scipy's own on data with outliers and repeated x."""
+    from scipy.stats import theilslopes
+
+    from substrate.metrology.check.fitting import theil_sen
+
+    rng = np.random.default_rng(3)
+    for n in (3, 4, 7, 48, 285):
+        x = np.round(rng.uniform(0, 50, n), 1 if n > 10 else 3)
+        y = 0.01 * x + rng.normal(0, 1e-3, n)
+        y[: max(1, n // 5)] -= 0.3  # windows inside dimples
+        want = theilslopes(y, x)
+        got = theil_sen(x, y)
+        assert np.allclose(got, (want[0], want[1]), rtol=0, atol=1e-12), (n, got, want)

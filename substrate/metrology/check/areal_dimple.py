@@ -225,10 +225,24 @@ def measured_edge(border: np.ndarray, z: np.ndarray) -> np.ndarray:
     from scipy import ndimage
 
     nan = ~np.isfinite(z)
-    lab, _ = ndimage.label(nan)
-    joined = np.unique(lab[border & nan])
-    edge = border | np.isin(lab, joined[joined > 0])
-    return ndimage.binary_dilation(edge, structure=np.ones((3, 3), bool))
+    edge = border.copy()
+    if (border & nan).any():  # (labelling the whole window only when it matters)
+        lab, _ = ndimage.label(nan)
+        joined = np.unique(lab[border & nan])
+        edge |= np.isin(lab, joined[joined > 0])
+    return _grow_one(edge)
+
+
+def _grow_one(mask: np.ndarray) -> np.ndarray:
+    """``mask`` dilated by one pixel in every direction (a 3 x 3 square, nothing beyond the
+    array: ``ndimage.binary_dilation`` with that structure), by shifted ORs along each axis."""
+    out = mask.copy()
+    out[1:] |= mask[:-1]
+    out[:-1] |= mask[1:]
+    rows = out.copy()
+    out[:, 1:] |= rows[:, :-1]
+    out[:, :-1] |= rows[:, 1:]
+    return out
 
 
 def _land_ref(zd: np.ndarray, xw: np.ndarray, yw: np.ndarray, cx: float, cy: float,
@@ -249,9 +263,15 @@ def _land_ref(zd: np.ndarray, xw: np.ndarray, yw: np.ndarray, cx: float, cy: flo
     for o in others:  # (x, y[, how far its centre may be off: a cut one's])
         ox, oy, off = (*o, 0.0)[:3]
         if math.hypot(ox - cx, oy - cy) < 2 * a + reach + guard + off + zone:
-            r2 = (xw - ox) ** 2 + (yw - oy) ** 2
-            ann &= r2 >= (a + guard + off) ** 2
-            judged &= r2 >= (a + guard + off + zone) ** 2
+            # only the box about it: beyond, both radii are cleared anyway
+            rad = a + guard + off + zone
+            ri = np.nonzero(np.abs(xw[:, 0] - ox) < rad)[0]
+            ci = np.nonzero(np.abs(yw[0] - oy) < rad)[0]
+            if ri.size and ci.size:
+                si, sj = slice(ri[0], ri[-1] + 1), slice(ci[0], ci[-1] + 1)
+                r2 = (xw[si] - ox) ** 2 + (yw[:, sj] - oy) ** 2
+                ann[si, sj] &= r2 >= (a + guard + off) ** 2
+                judged[si, sj] &= r2 >= rad**2
     if feats is not None:
         ann &= ~feats.near_others(cx, cy, xw, yw)
     ii, jj = np.nonzero(ann)

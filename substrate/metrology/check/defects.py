@@ -184,9 +184,12 @@ def find_patches(r_um: np.ndarray, xa: np.ndarray, ya: np.ndarray, noise_um: flo
     drop = np.zeros(r_um.shape, bool)
     sp = Spikes(judged=int(fin.sum()))
     out: list[Defect] = []
-    z = np.nan_to_num(r_um)
     for sgn in (1.0, -1.0):
-        lab, n = ndimage.label(fin & (sgn * z > thr), structure=np.ones((3, 3), bool))
+        with np.errstate(invalid="ignore"):  # NaN (not judged) compares False
+            over = r_um > thr if sgn > 0 else r_um < -thr
+        if not over.any():
+            continue
+        lab, n = ndimage.label(over, structure=np.ones((3, 3), bool))
         if n == 0:
             continue
         for k, sl in enumerate(ndimage.find_objects(lab), start=1):

@@ -29,6 +29,7 @@ __all__ = [
     "robust_line",
     "robust_sigma",
     "runs",
+    "theil_sen",
 ]
 
 
@@ -76,10 +77,19 @@ def envelope_line(
     if len(px) == 2:
         slope = (pz[1] - pz[0]) / (px[1] - px[0]) if px[1] != px[0] else 0.0
         return slope, pz[0] - slope * px[0]
-    from scipy.stats import theilslopes
+    return theil_sen(np.asarray(px), np.asarray(pz))
 
-    res = theilslopes(pz, px)
-    return float(res[0]), float(res[1])
+
+def theil_sen(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """(slope, intercept) of the Theil-Sen line: the median of the slopes between every pair
+    of points of distinct x, the intercept median(y) - slope median(x) (as
+    ``scipy.stats.theilslopes`` with its default ``method="separate"``; importing
+    ``scipy.stats`` costs 1.3 s, most of a 32,000-point line's check)."""
+    i, j = np.triu_indices(len(x), 1)
+    dx = x[j] - x[i]
+    ok = dx != 0
+    slope = float(np.median((y[j] - y[i])[ok] / dx[ok])) if ok.any() else 0.0
+    return slope, float(np.median(y) - slope * np.median(x))
 
 
 def robust_line(

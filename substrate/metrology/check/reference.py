@@ -79,6 +79,19 @@ class PlateForm:
         if y is None:
             return sum(c * u**k for k, c in enumerate(self.coef))  # type: ignore[return-value]
         v = (np.asarray(y, float) - self.centre[1]) / self.scale
+        if u.ndim == 2 and v.ndim == 2 and u.shape[1] == 1 and v.shape[0] == 1:
+            # a column by a row: the sum of c u^a v^b is (powers of u) C (powers of v)^T,
+            # one matrix product instead of a full-grid pass per term
+            n = self.degree + 1
+            C = np.zeros((n, n))
+            k = 0
+            for deg in range(n):
+                for j in range(deg + 1):
+                    C[deg - j, j] = self.coef[k]
+                    k += 1
+            U = u[:, 0, None] ** np.arange(n)
+            V = v[0, :, None] ** np.arange(n)
+            return U @ C @ V.T
         out = np.zeros(np.broadcast(u, v).shape)
         k = 0
         for deg in range(self.degree + 1):
