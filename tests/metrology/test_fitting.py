@@ -115,3 +115,32 @@ def test_theil_sen_is_scipys_theilslopes():
         want = theilslopes(y, x)
         got = theil_sen(x, y)
         assert np.allclose(got, (want[0], want[1]), rtol=0, atol=1e-12), (n, got, want)
+
+
+def test_grow_one_is_a_3x3_binary_dilation():
+    """The map edge's one-pixel growth, written with shifted ORs, against scipy's."""
+    from scipy import ndimage
+
+    from substrate.metrology.check.areal_dimple import _grow_one
+
+    rng = np.random.default_rng(5)
+    for shape in [(1, 1), (1, 7), (6, 1), (9, 8), (120, 77)]:
+        m = rng.random(shape) < 0.07
+        want = ndimage.binary_dilation(m, structure=np.ones((3, 3), bool))
+        assert np.array_equal(_grow_one(m), want), shape
+
+
+def test_plate_form_on_a_grid_is_the_form_at_each_point():
+    """A column by a row (the windows' grid) against the form at every point of it."""
+    from substrate.metrology.check.reference import PlateForm
+
+    rng = np.random.default_rng(6)
+    for deg in (1, 2, 3):
+        f = PlateForm(rng.normal(size=(deg + 1) * (deg + 2) // 2), deg, (1.0, -2.0), 3.0,
+                      0.0, 0.0, 0)
+        x, y = rng.uniform(-5, 5, (13, 1)), rng.uniform(-5, 5, (1, 11))
+        X, Y = np.broadcast_arrays(x, y)
+        u, v = (X - 1.0) / 3.0, (Y + 2.0) / 3.0
+        want = sum(c * u ** (d - j) * v ** j for c, (d, j) in zip(
+            f.coef, [(d, j) for d in range(deg + 1) for j in range(d + 1)], strict=True))
+        assert np.allclose(f(x, y), want, rtol=0, atol=1e-12)
