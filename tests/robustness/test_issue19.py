@@ -295,6 +295,25 @@ def test_an_internal_error_is_one_line_and_exit_70(monkeypatch, capsys):
     assert code == 70 and "internal error" in line and "ZeroDivisionError" in line
 
 
+def test_an_import_error_in_a_check_is_internal_not_a_corrupt_scan(monkeypatch, capsys,
+                                                                   tmp_path):
+    """A broken install (an ImportError inside a check step) is the tool's defect, exit 70,
+    not 'the check cannot fit this scan' (exit 2, the user's file blamed)."""
+    import importlib
+
+    line_mod = importlib.import_module("substrate.metrology.check.line")
+    x = np.arange(0, 5, 1e-3)
+    (tmp_path / "s.txt").write_text("".join(f"{v:.4f}\t0.0\n" for v in x))
+    design = preset("1.0mm").save(tmp_path / "d.toml")
+
+    def broken(*a, **k):
+        raise ImportError("No module named 'scipy.optimize'")
+
+    monkeypatch.setattr(line_mod, "find_candidates", broken)
+    code, line = one_line(capsys, "check", tmp_path / "s.txt", "--design", design)
+    assert code == 70 and "internal error" in line and "ImportError" in line, (code, line)
+
+
 @pytest.mark.parametrize("argv,needle", [
     (("check", "s.txt", "--design", "d.toml", "--origin", "1e300", "1e300"), "finite"),
     (("check", "--preset", "1.0mm", "s.txt"), "unrecognized arguments: --preset"),

@@ -25,12 +25,14 @@ __all__ = ["check_files", "report_paths", "write_csv", "write_reports"]
 
 def _guarded(what: str, fn: Callable[[], Any]) -> Any:
     """Run a check step; a numerical failure on a pathological scan is one line (exit 2),
-    and numpy's warnings on empty or undefined slices stay quiet (their cases are handled)."""
+    and numpy's warnings on empty or undefined slices stay quiet (their cases are handled).
+    An ImportError is not the scan's fault (a broken install): it goes on to the command's
+    boundary, an internal error (exit 70), not a corrupt scan."""
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore", RuntimeWarning)
             return fn()
-    except (ValueError, ArithmeticError, IndexError, ImportError) as e:
+    except (ValueError, ArithmeticError, IndexError) as e:
         from ...errors import SubstrateError
 
         if isinstance(e, SubstrateError):
