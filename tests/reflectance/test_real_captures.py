@@ -1,6 +1,5 @@
 """The readers on real captures from public repositories (``tests/data/rti-captures``: their
-provenance and licences in the README there; not committed, so each test skips without its
-capture).
+provenance and licences in the README there, each file committed with its licence).
 
 - ``tablet1.ptm``: a real ``PTM_FORMAT_JPEG_LRGB`` file (prediction between planes and inverted
   references). Checked against what a photograph of a convex tablet must show (the rim facing
@@ -32,13 +31,6 @@ DATA = Path(os.environ.get("SUBSTRATE_RTI_CAPTURES")
 TABLET = DATA / "ptm-viewer" / "tablet1.ptm"
 COIN = DATA / "openlime-coin"
 LUMA = np.array([0.2126, 0.7152, 0.0722])
-# the captures are not committed (tests/data/rti-captures/README.md says where they come from)
-needs_tablet = pytest.mark.skipif(not TABLET.is_file(), reason=f"{TABLET} is not there "
-                                  "(a public capture, not committed: see its folder's README)")
-needs_coin = pytest.mark.skipif(not (COIN / "hsh" / "info.json").is_file()
-                                or not (COIN / "ptm" / "plane_5.jpg").is_file(),
-                                reason=f"{COIN} is not there (a public capture, not "
-                                "committed: see its folder's README)")
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +38,6 @@ def tablet():
     return read_reflectance(TABLET)
 
 
-@needs_tablet
 def test_tablet_is_a_jpeg_lrgb_capture_read_whole(tablet):
     assert tablet.source["format"] == "PTM_FORMAT_JPEG_LRGB"
     assert (tablet.width, tablet.height) == (512, 512)
@@ -74,7 +65,6 @@ def _rim_strips(inside):
             "top": (slice(r0, r0 + band), mid_c), "bottom": (slice(r1 - band, r1), mid_c)}
 
 
-@needs_tablet
 @pytest.mark.parametrize("light,bright,dark", [
     ((-0.7, 0.0), "left", "right"), ((0.7, 0.0), "right", "left"),
     ((0.0, 0.7), "top", "bottom"), ((0.0, -0.7), "bottom", "top")])
@@ -86,7 +76,6 @@ def test_tablet_rim_facing_the_light_is_the_bright_one(tablet, light, bright, da
     assert img[strips[bright]].mean() > img[strips[dark]].mean() + 0.1
 
 
-@needs_tablet
 def test_tablet_unpredicted_plane_matches_its_jpeg_stream_decoded_here():
     """Plane 0 (a0, reference -1) is a plain grey JPEG stream: cut out by the size line and
     decoded with PIL, bottom row first, it is the reader's a0 in byte units."""
@@ -157,7 +146,6 @@ def _lights(polar_deg=40.0):
     return [(s * math.cos(a), s * math.sin(a), c) for a in np.radians(np.arange(0, 360, 45))]
 
 
-@needs_coin
 def test_coin_hsh_read_from_rti_agrees_with_the_ptm_fit_of_the_same_capture(coin):
     rmap, ptm = coin
     assert (rmap.width, rmap.height) == (256, 256)
@@ -168,7 +156,6 @@ def test_coin_hsh_read_from_rti_agrees_with_the_ptm_fit_of_the_same_capture(coin
         assert np.sqrt(np.mean((ours - ref) ** 2)) < 0.12
 
 
-@needs_coin
 def test_coin_shading_turns_with_the_light_as_in_the_ptm_fit(coin):
     """What changes when the light swings to the opposite side (the relief's shading, the
     albedo cancelled) correlates with the PTM fit's; the same HSH read mirrored left to right
@@ -201,7 +188,6 @@ def _over_target(design, source, rule):
     return (sim.values[:, u] - sim.target[:, u]).max(axis=1)
 
 
-@needs_tablet
 @pytest.mark.slow
 def test_no_flashes_on_the_real_tablet(gen):
     """The tablet's cast shadows (the signs and the seal's relief lit from low angles): in no
