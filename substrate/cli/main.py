@@ -151,6 +151,16 @@ class _OncePerKind(logging.Filter):
         return True
 
 
+class _OursOnly(logging.Filter):
+    """Only this tool's own log records (``substrate``, ``registration``): a library's log
+    line is its internal text, not a message to the user (SurfaceTopography's igor2 reader,
+    trying a file that is not Igor's, logged 1.5 kB of the file's bytes as an ERROR before
+    the one-line refusal). With ``--verbose`` everything is shown."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return record.name.split(".")[0] in ("substrate", "registration")
+
+
 def _one_line(msg: object) -> str:
     """A message as one line: control characters (a newline in a file name) escaped."""
     s = str(msg)
@@ -195,9 +205,11 @@ def _main(argv: list[str] | None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     for h in logging.getLogger().handlers:  # a fresh memory of warnings for each command
-        for f in [f for f in h.filters if isinstance(f, _OncePerKind)]:
+        for f in [f for f in h.filters if isinstance(f, _OncePerKind | _OursOnly)]:
             h.removeFilter(f)
         h.addFilter(_OncePerKind())
+        if not args.verbose:
+            h.addFilter(_OursOnly())
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_INVALID

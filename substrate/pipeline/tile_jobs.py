@@ -194,6 +194,11 @@ def _stop(signum: int, frame: object) -> None:
     # gone) must not cut short the clean-up of the first
     for s in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(s, signal.SIG_IGN)
+    if not _WORKER.get("busy"):
+        # starting up or between tiles: nothing of ours to remove, and an exception here
+        # would surface in the pool's own code as a traceback ("Exception in initializer:",
+        # 1 run in 6 of a SIGTERM as the workers started)
+        os._exit(128 + signum)
     raise _Stopped(signum)
 
 
@@ -217,9 +222,12 @@ def _init_worker(plan: TilePlan, out_dir: str | Path, job: TileJob) -> None:
 def _worker_job(k: int) -> tuple[int, float]:
     t0 = time.perf_counter()
     try:
+        _WORKER["busy"] = True  # a stop now raises _Stopped, for tile_job's clean-up
         tile_job(_WORKER["plan"], k, _WORKER["out_dir"], _WORKER["job"])
     except _Stopped as e:  # the tile's temporary folder is gone (tile_job's clean-up)
         os._exit(128 + int(e.args[0]))
+    finally:
+        _WORKER["busy"] = False
     return k, time.perf_counter() - t0
 
 

@@ -245,6 +245,24 @@ def test_surfacetopography_failures_carry_no_internal_text(tmp_path):
     assert "CannotDetectFileFormat" not in str(e.value) and "Reader" not in str(e.value)
 
 
+def test_a_librarys_log_lines_do_not_reach_the_user(tmp_path):
+    """The whole command in a child (its own logging): SurfaceTopography's igor2 reader,
+    trying this file, logs an ERROR carrying 1.5 kB of the file's bytes; the user sees only
+    the one-line refusal (with -v, the library's line too)."""
+    p = tmp_path / "nonsense.bin"
+    p.write_bytes(bytes(range(256)) * 300)
+    design = preset("1.0mm").save(tmp_path / "d.toml")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, "-m", "substrate", "check", str(p), "--design", str(design)]
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("substrate:"), \
+        r.stderr[-600:]
+    v = subprocess.run(cmd[:3] + ["-v"] + cmd[3:], capture_output=True, text=True, env=env,
+                       timeout=120)
+    assert v.returncode == 2 and "igor2" in v.stderr  # the library does log here
+
+
 @pytest.mark.parametrize("extra,needle", [
     ({"clearance_mm": 1e6}, "clearance_mm"),
     ({"lattice_origin_mm": [1e300, 1e300]}, "lattice_origin_mm"),
@@ -541,6 +559,29 @@ def test_pool_workers_stop_with_their_parent(tmp_path):
     n = len(list(out.glob("tile-*")))
     time.sleep(3)
     assert len(list(out.glob("tile-*"))) == n  # nobody writes tiles any more
+
+
+@pytest.mark.parametrize("busy", [False, True])
+def test_a_pool_worker_stopped_outside_a_tile_exits_quietly(busy):
+    """SIGTERM to a tile worker starting up or between tiles ends it at once with 143 and
+    nothing printed (it was raised in the pool's initializer: 'Exception in initializer:' and
+    a traceback, 1 run in 6); inside a tile it is raised, for the tile's own clean-up."""
+    code = ("import os, signal, sys\n"
+            "from substrate.pipeline import tile_jobs as tj\n"
+            "for s in (signal.SIGTERM, signal.SIGHUP):\n"
+            "    signal.signal(s, tj._stop)\n"
+            f"tj._WORKER['busy'] = {busy}\n"
+            "try:\n"
+            "    os.kill(os.getpid(), signal.SIGTERM)\n"
+            "    import time; time.sleep(5)\n"
+            "except tj._Stopped as e:\n"
+            "    print('raised', e.args[0]); sys.exit(0)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=60)
+    if busy:
+        assert r.returncode == 0 and r.stdout.strip() == "raised 15", r
+    else:
+        assert r.returncode == 143 and r.stdout == "" and r.stderr == "", r
 
 
 def test_a_utf32_table_is_read_as_text(tmp_path):
