@@ -211,27 +211,36 @@ def _segment_meets_box(seg, box) -> bool:
 
 
 def numbers_crossed(runs, segs, shrink=0.3) -> list[str]:
+    import numpy as np
+
     out = []
+    # the segments' bounding boxes as arrays: only those near a run are clipped against it
+    # (a wafer's sheet holds tens of thousands of strokes)
+    a = np.asarray(segs, float).reshape(-1, 4) if segs else np.zeros((0, 4))
+    lo_x, hi_x = np.minimum(a[:, 0], a[:, 2]), np.maximum(a[:, 0], a[:, 2])
+    lo_y, hi_y = np.minimum(a[:, 1], a[:, 3]), np.maximum(a[:, 1], a[:, 3])
     for r in runs:
         if not re.search(r"\d", r["text"]):
             continue
         b = r["box"]
         box = (b[0] + shrink, b[1] + shrink, b[2] - shrink, b[3] - shrink)
-        near = (s for s in segs if not (max(s[0][0], s[1][0]) < box[0]
-                                        or min(s[0][0], s[1][0]) > box[2]
-                                        or max(s[0][1], s[1][1]) < box[1]
-                                        or min(s[0][1], s[1][1]) > box[3]))
-        if any(_segment_meets_box(s, box) for s in near):
+        near = np.nonzero(~((hi_x < box[0]) | (lo_x > box[2]) | (hi_y < box[1])
+                            | (lo_y > box[3])))[0]
+        if any(_segment_meets_box(segs[i], box) for i in near):
             out.append(r["text"])
     return out
 
 
-def layout_faults(path) -> list[str]:
+def layout_faults(path, pdf=None) -> list[str]:
+    """The faults of the PDF at ``path`` (or of ``pdf``, a pdfplumber document already open:
+    its pages parsed once serve the caller's own reading too)."""
+    import contextlib
+
     import pdfplumber
 
     faults = []
-    with pdfplumber.open(path) as pdf:
-        for n, page in enumerate(pdf.pages, 1):
+    with (contextlib.nullcontext(pdf) if pdf is not None else pdfplumber.open(path)) as doc:
+        for n, page in enumerate(doc.pages, 1):
             runs = text_runs(page)
             faults += [f"page {n}: {a!r} overlaps {b!r}" for a, b in overlapping(runs)]
             faults += [f"page {n}: a line crosses {t!r}"

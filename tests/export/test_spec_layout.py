@@ -30,7 +30,7 @@ def test_no_text_overlaps_and_no_line_crosses_a_number(sheets, name, pdf_layout)
     with pdfplumber.open(path) as pdf:
         assert sum(len(pdf_layout.text_runs(p)) for p in pdf.pages) > 300  # it sees the text
         assert len(pdf_layout.stroked_segments(pdf.pages[0])) > 100  # and the drawing's lines
-    assert pdf_layout.faults(path) == []
+        assert pdf_layout.faults(path, pdf=pdf) == []
 
 
 def test_the_layout_checks_catch_a_collision_and_a_crossed_number(tmp_path, pdf_layout):
@@ -148,8 +148,8 @@ def test_the_sheets_of_coupons_wafers_a_panel_and_a4_keep_their_layout(tmp_path,
     fids = [f.to_dict() for f in place_fiducials(d)]
     data = spec_data(d, {}, fiducials=fids)
     path = write_spec_pdf(d, data, tmp_path / "s.pdf")
-    assert pdf_layout.faults(path) == []
-    with pdfplumber.open(path) as pdf:
+    with pdfplumber.open(path) as pdf:  # parsed once: the layout and the text read from it
+        assert pdf_layout.faults(path, pdf=pdf) == []
         assert min(c["size"] for p in pdf.pages for c in p.chars if c["upright"]) >= 7 - 1e-6
         flat = " ".join(" ".join(p.extract_text().split()) for p in pdf.pages)
     counts = sorted({int(f["count"]) for f in fids if f.get("count")})
