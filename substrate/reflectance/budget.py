@@ -1,7 +1,7 @@
 """The memory a reflectance input may take: estimated from its header before anything of its
 size is allocated, and refused in one line above the budget.
 
-The budget is ``BUDGET_FRACTION`` of the machine's physical memory (``os.sysconf``), and of
+The budget is ``BUDGET_FRACTION`` of the machine's physical memory, and of
 the address space left when the process runs under a limit (``ulimit -v``), or what
 ``SUBSTRATE_MEMORY_BUDGET`` (bytes) says; ``--allow-large`` (``allow_large=True``) lifts it.
 """
@@ -11,24 +11,14 @@ from __future__ import annotations
 import os
 
 from ..errors import ReflectanceError
+from ..memory import memory_share
 
 __all__ = ["BUDGET_FRACTION", "memory_budget", "check_memory"]
 
 #: share of the physical memory one input may take
 BUDGET_FRACTION = 0.4
-#: when the machine's memory cannot be read
+#: the budget when the machine's memory cannot be read
 _FALLBACK_BYTES = 4 << 30
-
-
-def _vm_size() -> int:
-    try:
-        with open("/proc/self/status", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("VmSize:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return 0
 
 
 def _budget() -> tuple[int, str]:
@@ -36,24 +26,7 @@ def _budget() -> tuple[int, str]:
     env = os.environ.get("SUBSTRATE_MEMORY_BUDGET", "")
     if env.isdigit() and len(env) < 20:
         return int(env), "SUBSTRATE_MEMORY_BUDGET"
-    try:
-        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError, AttributeError):
-        total = 0
-    out = int(total * BUDGET_FRACTION) if total > 0 else _FALLBACK_BYTES
-    what = f"{BUDGET_FRACTION:.0%} of this machine's memory"
-    try:
-        import resource
-
-        soft, unlimited = resource.getrlimit(resource.RLIMIT_AS)[0], resource.RLIM_INFINITY
-    except (ImportError, OSError, ValueError):
-        soft = unlimited = -1
-    if soft != unlimited:
-        room = int(max(soft - _vm_size(), 0) * BUDGET_FRACTION)  # under ``ulimit -v``
-        if room < out:
-            out, what = room, (f"{BUDGET_FRACTION:.0%} of the address space left under the "
-                               "process's limit")
-    return out, what
+    return memory_share(BUDGET_FRACTION, _FALLBACK_BYTES)
 
 
 def memory_budget() -> int:

@@ -11,12 +11,11 @@ process runs under a limit (``ulimit -v``). ``substrate check --allow-large`` li
 
 from __future__ import annotations
 
-import os
-import resource
 import zipfile
 from pathlib import Path
 
 from ...errors import ScanError
+from ...memory import memory_share
 
 __all__ = ["MEMORY_FRACTION", "TEXT_FACTOR", "STREAMED_FACTOR", "BINARY_FACTOR", "INFLATED_FACTOR",
            "POINT_BYTES", "allow_large", "budget_bytes", "check_grid", "check_memory",
@@ -46,44 +45,10 @@ def allow_large(on: bool = True) -> None:
     _STATE["allow_large"] = bool(on)
 
 
-def _meminfo(key: str) -> int | None:
-    try:
-        with open("/proc/meminfo", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith(key + ":"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        return None
-    return None
-
-
-def _vm_size() -> int:
-    try:
-        with open("/proc/self/status", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("VmSize:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return 0
-
-
 def budget_bytes() -> tuple[int, str]:
-    """(the budget in bytes, what it is a share of)."""
-    total = _meminfo("MemTotal")
-    if total is None:
-        try:
-            total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-        except (OSError, ValueError):
-            total = 8 << 30
-    out, what = int(total * MEMORY_FRACTION), f"{MEMORY_FRACTION:.0%} of this machine's memory"
-    soft = resource.getrlimit(resource.RLIMIT_AS)[0]
-    if soft != resource.RLIM_INFINITY:
-        room = int(max(soft - _vm_size(), 0) * MEMORY_FRACTION)
-        if room < out:
-            out, what = room, (f"{MEMORY_FRACTION:.0%} of the address space left under the "
-                               "process's limit")
-    return out, what
+    """(the budget in bytes, what it is a share of); 4 GB where the machine's memory cannot
+    be read."""
+    return memory_share(MEMORY_FRACTION, int((8 << 30) * MEMORY_FRACTION))
 
 
 def _inflated(path: Path) -> int | None:
