@@ -254,17 +254,30 @@ def _fast_block(block: str, conv: tuple[str | None, bool], ncol: int,
     return arr if arr.shape[1] == ncol and len(arr) else None
 
 
-def _parse(text: str) -> Parsed | None:
-    """Parse a text file of 2 (or 3, when named) numeric columns; None if it is not one."""
-    found = _header_and_start(text)
+def _table_start(head: str, text: str
+                 ) -> tuple[list[str], int, tuple[str | None, bool], int, list[str]] | None:
+    """(header, where the data starts in ``text``, the number convention, the number of
+    columns, the columns' names) of a table of 2 (or 3, when named) columns, found in
+    ``head`` (``text`` or its whole lines); None where there is none or it is a height
+    matrix or an x, y, z map."""
+    found = _header_and_start(head)
     if found is None:
         return None
     header, start, conv = found
     first = text[start : start + 4096].splitlines()[0]
-    ncol0 = len(_split(first, conv[0], conv[1]))
-    names = _column_names(header, conv, ncol0)
-    if ncol0 > 3 or (ncol0 == 3 and not names):
+    ncol = len(_split(first, conv[0], conv[1]))
+    names = _column_names(header, conv, ncol)
+    if ncol > 3 or (ncol == 3 and not names):
         return None  # a height matrix or an x, y, z map
+    return header, start, conv, ncol, names
+
+
+def _parse(text: str) -> Parsed | None:
+    """Parse a text file of 2 (or 3, when named) numeric columns; None if it is not one."""
+    table = _table_start(text, text)
+    if table is None:
+        return None
+    header, start, conv, ncol0, names = table
     block = text[start:].rstrip()
     ends_with_newline = text.endswith(("\n", "\r"))
     tail = _LINE_BREAK.split(block[-(1 << 16) :])[-_TAIL_LINES:]
@@ -297,15 +310,10 @@ def _parse_streamed(path: Path, raw: bytes) -> Parsed | None:
     text = decode_text(raw)
     if size <= STREAM_BYTES or text is None:
         return None
-    found = _header_and_start(whole_lines(text))
-    if found is None:
+    table = _table_start(whole_lines(text), text)
+    if table is None:
         return None
-    header, start, conv = found
-    first = text[start : start + 4096].splitlines()[0]
-    ncol = len(_split(first, conv[0], conv[1]))
-    names = _column_names(header, conv, ncol)
-    if ncol > 3 or (ncol == 3 and not names):
-        return None
+    header, start, conv, ncol, names = table
     breaks = len(_LINE_BREAK.findall(text[:start]))  # the data's first byte: after as many
     at = [m.end() for m in _BREAK_BYTES.finditer(raw)][breaks - 1] if breaks else 0
     if raw.startswith(b"\xef\xbb\xbf") and not breaks:
