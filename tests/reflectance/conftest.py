@@ -101,10 +101,26 @@ def _small(**kw) -> Design:
     return Design(**fields)
 
 
+def _flash_run(design, source, rule):
+    """(per frame over the arc (12), the most any dimple shows above its own target; the
+    simulation): grey film with echo compensation (K = 4), with the flash rule or without."""
+    from substrate.reflectance import ReflectanceOptions, arc_lights, prepare, simulate
+    from substrate.reflectance.compose import compose_film
+    from substrate.reflectance.flash import MARGIN_PX
+
+    job = prepare(design, ReflectanceOptions(source=source, halftone="grayscale"))
+    fs = compose_film(design, job.rmap, halftone="grayscale", echo_iterations=4,
+                      reach_margin_mm=MARGIN_PX * 25.4 / 1200, flash_rule=rule)
+    sim = simulate(design, job.render(fs)[1], fs.coefficients, fs.coverage,
+                   arc_lights(design, 12))
+    u = sim.used
+    return (sim.values[:, u] - sim.target[:, u]).max(axis=1), sim
+
+
 @pytest.fixture(scope="session")
 def gen():
     """The generators: relief, sphere, light_dirs, lambert, phong, lstsq_fit, ptm_file,
-    small (a design)."""
+    small (a design); flash_run (a film's excess over its targets, see _flash_run)."""
     class G:
         relief = staticmethod(_relief)
         sphere = staticmethod(_sphere)
@@ -114,6 +130,7 @@ def gen():
         lstsq_fit = staticmethod(_lstsq_fit)
         ptm_file = staticmethod(_ptm_file)
         small = staticmethod(_small)
+        flash_run = staticmethod(_flash_run)
 
     return G
 

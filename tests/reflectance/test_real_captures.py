@@ -172,22 +172,6 @@ def test_coin_shading_turns_with_the_light_as_in_the_ptm_fit(coin):
             assert bad < good - 0.5, (x, y, good, bad)
 
 
-def _over_target(design, source, rule):
-    """Per frame (12 over the arc) the most any dimple shows above its own target, grey film
-    with echo compensation (K = 4), with the flash rule or without."""
-    from substrate.reflectance import ReflectanceOptions, arc_lights, prepare, simulate
-    from substrate.reflectance.compose import compose_film
-    from substrate.reflectance.flash import MARGIN_PX
-
-    job = prepare(design, ReflectanceOptions(source=source, halftone="grayscale"))
-    fs = compose_film(design, job.rmap, halftone="grayscale", echo_iterations=4,
-                      reach_margin_mm=MARGIN_PX * 25.4 / 1200, flash_rule=rule)
-    sim = simulate(design, job.render(fs)[1], fs.coefficients, fs.coverage,
-                   arc_lights(design, 12))
-    u = sim.used
-    return (sim.values[:, u] - sim.target[:, u]).max(axis=1)
-
-
 @pytest.mark.slow
 def test_no_flashes_on_the_real_tablet(gen):
     """The tablet's cast shadows (the signs and the seal's relief lit from low angles): in no
@@ -195,7 +179,7 @@ def test_no_flashes_on_the_real_tablet(gen):
     rule the compensation flashes in every frame (the check can fail on this capture; with
     the film rounded to the nearest step alone one frame came out just over one step)."""
     d = gen.small(size_mm=(30.0, 24.0))
-    over = _over_target(d, TABLET, True)
+    over = gen.flash_run(d, TABLET, True)[0]
     assert over.max() <= 1 / 255 + 1e-9, over * 255
-    free = _over_target(d, TABLET, False)
+    free = gen.flash_run(d, TABLET, False)[0]
     assert free.max() > 5 / 255 and (free > 1 / 255).sum() >= 6

@@ -15,7 +15,6 @@ from substrate.optics import Film
 from substrate.reflectance import (
     ReflectanceOptions,
     arc_lights,
-    compose_film,
     prepare,
     rms_summary,
     simulate,
@@ -142,27 +141,17 @@ def test_ideal_grayscale_film_reproduces_the_function(grey_runs):
     assert s["rms_mean"] == pytest.approx(per.mean()) and s["rms_max"] == pytest.approx(per.max())
 
 
-def _flash(design, ptm, rule):
-    from substrate.reflectance.flash import MARGIN_PX
-
-    job = prepare(design, ReflectanceOptions(source=ptm, halftone="grayscale"))
-    fs = compose_film(design, job.rmap, halftone="grayscale", echo_iterations=4,
-                      reach_margin_mm=MARGIN_PX * 25.4 / 1200, flash_rule=rule)
-    sim = simulate(design, job.render(fs)[1], fs.coefficients, fs.coverage,
-                   arc_lights(design, 12))
-    u = sim.used
-    return (sim.values[:, u] - sim.target[:, u]).max(axis=1), rms_summary(design, sim)
-
-
 @pytest.mark.slow
 def test_no_flashes_on_a_capture_with_shadows(gen, shadow_ptm):
     """In no frame does the compensation make a dimple brighter than its own target by more
     than one film step (1/255), on a capture with black cast shadows; without the rule it
     does (the check can fail), at a lower RMS: the price of the rule."""
     d = gen.small(size_mm=(30.0, 24.0))
-    over, s = _flash(d, shadow_ptm[0], True)
+    over, sim = gen.flash_run(d, shadow_ptm[0], True)
+    s = rms_summary(d, sim)
     assert over.max() <= 1 / 255 + 1e-9, over
-    free, s_free = _flash(d, shadow_ptm[0], False)
+    free, sim_free = gen.flash_run(d, shadow_ptm[0], False)
+    s_free = rms_summary(d, sim_free)
     assert free.max() > 5 / 255 and (free > 1 / 255).sum() >= 6
     assert s["rms_mean"] < 0.06 and s_free["rms_mean"] < s["rms_mean"]
 
