@@ -256,10 +256,9 @@ def _fast_block(block: str, conv: tuple[str | None, bool], ncol: int,
 
 def _table_start(head: str, text: str
                  ) -> tuple[list[str], int, tuple[str | None, bool], int, list[str]] | None:
-    """(header, where the data starts in ``text``, the number convention, the number of
-    columns, the columns' names) of a table of 2 (or 3, when named) columns, found in
-    ``head`` (``text`` or its whole lines); None where there is none or it is a height
-    matrix or an x, y, z map."""
+    """(header, where the data starts in ``text``, convention, columns, their names) of a
+    table of 2 (or 3, when named) columns found in ``head`` (``text`` or its whole lines);
+    None where there is none, or for a height matrix or an x, y, z map."""
     found = _header_and_start(head)
     if found is None:
         return None
