@@ -239,12 +239,17 @@ def write_instanced_step(design: Design, path: str | Path,
                 uses.add(row_part, runs[k], [place], "run" if k else "cap")
         row_uses.append((row_part, _placements(W, np.array(starts), t, ax)))
     plate_at = _placements(W, np.zeros((1, 2)), 0.0, ax)
-    top_items = [origin, *plate_at, *(i for _, pl in row_uses for i in pl)]
-    top = ctx.product(W, f"{design.name}_master_instanced", top_items, "SHAPE_REPRESENTATION",
-                      frame)
-    uses.add(top, plate_part, plate_at, "plate")
+    master_items = [origin, *plate_at, *(i for _, pl in row_uses for i in pl)]
+    master = ctx.product(W, f"{design.name}_master", master_items, "SHAPE_REPRESENTATION",
+                         frame)
+    uses.add(master, plate_part, plate_at, "plate")
     for row_part, places in row_uses:
-        uses.add(top, row_part, places, "row")
+        uses.add(master, row_part, places, "row")
+    # the file's top product holds the master once, that occurrence coloured (see _wrapped)
+    at = _placements(W, np.zeros((1, 2)), 0.0, ax)
+    top = ctx.product(W, f"{design.name}_master_instanced", [origin, *at],
+                      "SHAPE_REPRESENTATION", frame)
+    _occurrence_colour(W, ctx, uses.add(top, master, at, "master")[0], origin, plate)
     n_sites = sum(n * len(v) for n, v in rows.items())
     text = _file(W, design, f"master: assembly of the plate and {n_sites} occurrences of one "
                  "cap", path.name, frame)
@@ -285,9 +290,10 @@ class _Occurrences:
         self.W, self.origin, self.count = W, origin, 0
 
     def add(self, parent: tuple[int, int], child: tuple[int, int], places: list[int],
-            name: str) -> None:
+            name: str) -> list[int]:
         """``child`` (product definition, representation) placed in ``parent`` at each of
-        ``places`` (placements that are items of the parent's representation)."""
+        ``places`` (placements that are items of the parent's representation); returns the
+        occurrences' PRODUCT_DEFINITION_SHAPEs."""
         W, (ppd, prep), (cpd, crep) = self.W, parent, child
         ids = range(self.count + 1, self.count + 1 + len(places))
         self.count += len(places)
@@ -301,3 +307,33 @@ class _Occurrences:
                        for u in nauo])
         W.block([f"CONTEXT_DEPENDENT_SHAPE_REPRESENTATION(#{r},#{s})"
                  for r, s in zip(rel, pds, strict=True)])
+        return pds.tolist()
+
+
+#: the colour of the master's one occurrence in the file's top product (a nickel grey, sRGB)
+MASTER_COLOUR = (0.72, 0.72, 0.74)
+
+
+def _occurrence_colour(W: Part21Writer, ctx: _Context, pds: int, origin: int, item: int) -> None:
+    """A surface colour on one occurrence (the styled item in the context of the
+    occurrence's own shape representation, as OCC's STEPCAFControl_Writer writes an instance
+    colour).
+
+    Why the master is wrapped like this: FreeCAD 0.20's ``Import.insert`` with its default
+    preferences ("merge compound" on) folds any import whose root is not a ``Part::Feature``
+    into one new feature, removes the objects it made and then reads them again (a use after
+    free: it crashes on every assembly). An assembly whose single occurrence carries a colour
+    of its own comes in as a ``Part::Compound2`` (a ``Part::Feature``) holding the assembly,
+    so nothing is folded; the instancing stays (``bench/bench_freecad.py``, docs/cad.md)."""
+    sr = W.add(f"SHAPE_REPRESENTATION('',(#{origin}),#{ctx.ctx})")
+    W.add(f"SHAPE_DEFINITION_REPRESENTATION(#{pds},#{sr})")
+    rgb = ",".join(real(MASTER_COLOUR))
+    c = W.add(f"COLOUR_RGB('nickel',{rgb})")
+    fill = W.add(f"FILL_AREA_STYLE_COLOUR('',#{c})")
+    fill = W.add(f"FILL_AREA_STYLE('',(#{fill}))")
+    fill = W.add(f"SURFACE_STYLE_FILL_AREA(#{fill})")
+    side = W.add(f"SURFACE_SIDE_STYLE('',(#{fill}))")
+    usage = W.add(f"SURFACE_STYLE_USAGE(.BOTH.,#{side})")
+    style = W.add(f"PRESENTATION_STYLE_BY_CONTEXT((#{usage}),#{sr})")
+    styled = W.add(f"STYLED_ITEM('color',(#{style}),#{item})")
+    W.add(f"MECHANICAL_DESIGN_GEOMETRIC_PRESENTATION_REPRESENTATION('',(#{styled}),#{ctx.ctx})")

@@ -131,6 +131,24 @@ def _xcaf_tree(path):
     top = free.Value(1)
     out["top_is_assembly"] = XCAFDoc_ShapeTool.IsAssembly_s(top)
     walk(top, TopLoc_Location())
+    # surface colours (linear RGB, as OCC holds them) of the top, of each of its direct
+    # components (occurrences) and of the shapes they refer to
+    from OCP.Quantity import Quantity_Color
+    from OCP.XCAFDoc import XCAFDoc_ColorSurf, XCAFDoc_ColorTool
+
+    def colour(label):
+        c = Quantity_Color()
+        ok = XCAFDoc_ColorTool.GetColor_s(label, XCAFDoc_ColorSurf, c)
+        return (c.Red(), c.Green(), c.Blue()) if ok else None
+
+    comps = TDF_LabelSequence()
+    XCAFDoc_ShapeTool.GetComponents_s(top, comps, False)
+    refs = [TDF_Label() for _ in range(comps.Length())]
+    for i, ref in enumerate(refs):
+        XCAFDoc_ShapeTool.GetReferredShape_s(comps.Value(i + 1), ref)
+    out["colours"] = {"top": colour(top),
+                      "occurrences": [colour(comps.Value(i + 1)) for i in range(len(refs))],
+                      "referred": [colour(ref) for ref in refs]}
     return out
 
 
@@ -184,7 +202,8 @@ def test_instanced_master_is_an_assembly_of_one_cap_part_on_the_lattice(
     across = 1 if angle == 0 else 0
     n_rows = len(np.unique(np.round(c[:, across], 6)))
     asm = tree["assemblies"]
-    assert asm[f"{d.name}_master_instanced"] == (n_rows + 1, n + 1)  # the rows and the plate
+    assert asm[f"{d.name}_master_instanced"] == (1, n + 1)  # the master, once
+    assert asm[f"{d.name}_master"] == (n_rows + 1, n + 1)  # the rows and the plate
     rows = {k: v for k, v in asm.items() if k.startswith("row of")}
     _, per_row = np.unique(np.round(c[:, across], 6), return_counts=True)
     assert {f"row of {m} caps" for m in per_row} == set(rows)
@@ -237,7 +256,7 @@ def test_instanced_master_text_is_a_product_structure_and_says_mirrored(tmp_path
         occ = 2 * int(np.log2(per_row.max())) + sum(bin(m).count("1") for m in lengths)
     else:
         occ = sum(lengths)
-    occ += len(per_row) + 1
+    occ += len(per_row) + 1 + 1  # the rows and the plate in the master, the master in the top
     assert meta["occurrences"] == occ
     assert text.count("NEXT_ASSEMBLY_USAGE_OCCURRENCE(") == occ
     assert text.count("CONTEXT_DEPENDENT_SHAPE_REPRESENTATION(") == occ
@@ -249,6 +268,28 @@ def test_instanced_master_text_is_a_product_structure_and_says_mirrored(tmp_path
     assert len(top) == 1 and "MIRRORED, x = 8 - x_part" in top[0]
     again = write_instanced_step(small_design(), tmp_path / "b.step")[0]
     assert again.read_bytes().replace(b"b.step", b"a.step") == p.read_bytes()
+
+
+def test_instanced_master_is_one_coloured_occurrence_of_the_master(tmp_path, small_design):
+    """The form FreeCAD 0.20's ``Import.insert`` takes with its default preferences (measured
+    in bench/bench_freecad.py): it folds an import whose root object is not a Part::Feature
+    into one and crashes on the objects it removed; an assembly whose only occurrence has a
+    colour of its own (the referred shape and the top none) comes in as a Part::Compound2 (a
+    Part::Feature), so nothing is folded. What XDE reads from the file is checked here."""
+    from OCP.Quantity import Quantity_Color, Quantity_TOC_sRGB
+
+    from substrate.export.step_cell import MASTER_COLOUR
+
+    d = small_design()
+    tree = _xcaf_tree(write_instanced_step(d, tmp_path / "a.step")[0])
+    assert tree["free"] == [f"{d.name}_master_instanced"] and tree["top_is_assembly"]
+    col = tree["colours"]
+    assert col["top"] is None and col["referred"] == [None] and len(col["occurrences"]) == 1
+    want = Quantity_Color(*MASTER_COLOUR, Quantity_TOC_sRGB)  # the file's COLOUR_RGB is sRGB
+    assert col["occurrences"][0] == pytest.approx((want.Red(), want.Green(), want.Blue()),
+                                                  abs=1e-6)
+    # and it differs from FreeCAD's default face colour (0xCCCCCC), or it would not count
+    assert abs(want.Red() - 0.8) > 0.05
 
 
 def test_cell_and_lattice_table_say_their_frames(tmp_path, small_design):
