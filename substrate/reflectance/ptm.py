@@ -23,6 +23,10 @@ The polynomial ``L(u, v) = a0 u^2 + a1 v^2 + a2 u v + a3 u + a4 v + a5`` is in b
 (0..255 for the darkest to the brightest value). The grey reflectance this package prints is
 ``L / 255`` for LUM; ``(L / 255) * Y(R, G, B) / 255`` for LRGB; ``sum_c w_c L_c / 255`` for RGB,
 with ``Y`` and ``w`` the Rec. 709 luma weights (0.2126, 0.7152, 0.0722).
+
+The JPEG and JPEG-LS formats are read by :mod:`.ptm_jpeg`. ``PTM_FORMAT_PTM_LUT`` and
+``PTM_FORMAT_PTM_C_LUT`` are refused in one line: HP's format document lists their names, but
+no public text or reader of their byte layout was found (docs/film.md says what was searched).
 """
 
 from __future__ import annotations
@@ -38,13 +42,16 @@ from ..io import atomic_write_bytes
 from .function import LUMA, ReflectanceMap
 
 __all__ = ["PTM_FORMATS", "Ptm", "decode_ptm", "write_ptm", "quantize", "MAGIC", "memory_need",
-           "HEADER_MAX_BYTES", "finish_ptm"]
+           "HEADER_MAX_BYTES", "finish_ptm", "COMPRESSED_READ"]
 
 MAGIC = b"PTM_1.2"
 #: format name -> (coefficient blocks, colour bytes per pixel)
 PTM_FORMATS = {"PTM_FORMAT_LUM": (1, 0), "PTM_FORMAT_LRGB": (1, 3), "PTM_FORMAT_RGB": (3, 0)}
-_COMPRESSED = ("PTM_FORMAT_JPEG_RGB", "PTM_FORMAT_JPEG_LRGB", "PTM_FORMAT_JPEGLS_RGB",
-               "PTM_FORMAT_JPEGLS_LRGB", "PTM_FORMAT_PTM_LUT", "PTM_FORMAT_PTM_C_LUT")
+#: the compressed formats read (:mod:`.ptm_jpeg`) and the look-up-table ones refused (no public
+#: description of their layout was found: docs/film.md)
+COMPRESSED_READ = ("PTM_FORMAT_JPEG_LRGB", "PTM_FORMAT_JPEG_RGB", "PTM_FORMAT_JPEGLS_LRGB",
+                   "PTM_FORMAT_JPEGLS_RGB")
+_LUT = ("PTM_FORMAT_PTM_LUT", "PTM_FORMAT_PTM_C_LUT")
 #: the header is short: refuse to search further for it (bytes, lines)
 HEADER_MAX_BYTES = 4096
 _HEADER_MAX_LINES = 16
@@ -138,11 +145,11 @@ def _parse_header(raw: bytes, path, jpeg: bool = False
     if version != MAGIC.decode():
         raise _corrupt(path, f"PTM version {version!r} is not supported: the first line must be "
                              "PTM_1.2")
-    readable = (*PTM_FORMATS, "PTM_FORMAT_JPEG_LRGB", "PTM_FORMAT_JPEG_RGB")
-    if fmt in _COMPRESSED and not (jpeg and fmt in readable):
-        raise _corrupt(path, f"{fmt} is not read (JPEG-LS and look-up-table PTMs); the formats "
-                             f"read are {', '.join(readable)}")
-    if fmt not in PTM_FORMATS and not (jpeg and fmt in readable):
+    readable = (*PTM_FORMATS, *COMPRESSED_READ)
+    if fmt in _LUT:
+        raise _corrupt(path, f"{fmt} is not read (look-up-table PTMs: no description of their "
+                             f"layout was found); the formats read are {', '.join(readable)}")
+    if fmt not in PTM_FORMATS and not (jpeg and fmt in COMPRESSED_READ):
         raise _corrupt(path, f"format {fmt!r} must be one of {', '.join(readable)}")
     try:
         w, h = int(head[2]), int(head[3])

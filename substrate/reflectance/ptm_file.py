@@ -1,5 +1,6 @@
 """Reading a PTM 1.2 file of any format read here: the uncompressed ones (:mod:`.ptm`) and
-the JPEG-compressed ones (:mod:`.ptm_jpeg`), after a memory estimate from the header."""
+the JPEG- and JPEG-LS-compressed ones (:mod:`.ptm_jpeg`), after a memory estimate from the
+header."""
 
 from __future__ import annotations
 
@@ -23,9 +24,9 @@ __all__ = ["read_ptm"]
 
 
 def read_ptm(path: str | Path, allow_large: bool = False) -> Ptm:
-    """Read a PTM 1.2 file (LUM, LRGB, RGB, JPEG_LRGB, JPEG_RGB); see :mod:`.ptm` and
-    :mod:`.ptm_jpeg` for the layouts. The memory it needs is estimated from its header and
-    refused above the budget (:mod:`.budget`)."""
+    """Read a PTM 1.2 file (LUM, LRGB, RGB, JPEG_LRGB, JPEG_RGB, JPEGLS_LRGB, JPEGLS_RGB); see
+    :mod:`.ptm` and :mod:`.ptm_jpeg` for the layouts. The memory it needs is estimated from its
+    header and refused above the budget (:mod:`.budget`)."""
     head, size = read_input(path, limit=MAX_FILE_BYTES, what="PTM file",
                             error=ReflectanceCorrupt, head=HEADER_MAX_BYTES)
     fmt = _format_line(head)

@@ -1,9 +1,11 @@
 """Shared by the reflectance tests: independent generators of reflectance data (a Lambertian
 and a Phong-lit relief, a textured sphere as in the seed's Fig. 9), a least-squares PTM fit
-written here with ``numpy.linalg.lstsq``, a PTM file writer written here byte by byte, a
+written here with ``numpy.linalg.lstsq``, a PTM file writer written here byte by byte (and one
+of the compressed formats, JPEG or JPEG-LS planes with prediction and side information), a
 small design (the PDF renderer is the root conftest's ``render``)."""
 
 import math
+import struct
 
 import numpy as np
 import pytest
@@ -93,6 +95,44 @@ def _ptm_file(fmt, planes, scale, bias, rgb=None, one_line_size=False):
     return head.encode("ascii") + body
 
 
+def _compressed_ptm(fmt, planes, scale, bias, reference, transform, fixes, encode,
+                    parameter=100):
+    """A JPEG or JPEG-LS PTM: ``planes`` (P, h, w) uint8 target bytes, row 0 the image's top;
+    plane p is stored as the residual against ``reference[p]`` (inverted when
+    ``transform[p]``), in file order (bottom row first), coded by ``encode`` (a (h, w) uint8
+    array -> bytes); ``fixes`` {p: [(file index, byte)]} go in the side information;
+    ``parameter`` is the compression parameter line (JPEG quality, JPEG-LS NEAR)."""
+    p_count, h, w = planes.shape
+    order = list(range(p_count))[::-1]  # decode the last plane first: references must follow
+    ref = list(reference)
+    streams, side = [], []
+    for p in range(p_count):
+        target = planes[p][::-1].astype(int)  # file order
+        if ref[p] >= 0:
+            r = planes[ref[p]][::-1].astype(int)
+            target = (target - (255 - r if transform[p] else r) + 128) % 256
+        streams.append(encode(target.astype(np.uint8)))
+        side.append(b"".join(struct.pack(">IB", i, v) for i, v in fixes.get(p, [])))
+    lines = ["PTM_1.2", fmt, str(w), str(h), " ".join(repr(float(s)) for s in scale),
+             " ".join(str(b) for b in bias), str(parameter), " ".join(map(str, transform)),
+             " ".join(["0"] * p_count), " ".join(["0"] * p_count), " ".join(map(str, order)),
+             " ".join(map(str, ref)), " ".join(str(len(s)) for s in streams),
+             " ".join(str(len(s)) for s in side)]
+    body = b"".join(a + b for a, b in zip(streams, side, strict=True))
+    return ("\n".join(lines) + "\n").encode() + body
+
+
+def _smooth_planes(count, h, w, seed):
+    """``count`` smooth (h, w) uint8 planes in 20..235, each different."""
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:h, 0:w] / max(h, w)
+    out = []
+    for _ in range(count):
+        a, b, c = rng.uniform(40, 90, 3)
+        out.append(128 + a * np.sin(3 * x + c) * np.cos(2 * y) + b * (y - 0.5))
+    return np.clip(np.rint(out), 20, 235).astype(np.uint8)
+
+
 def _small(**kw) -> Design:
     """The seed's 1.0 mm dimples on a small plate (a few hundred dimples)."""
     fields = dict(name="refl", dimple_diameter_mm=1.0, subtended_angle_deg=70.0, pitch_mm=1.05,
@@ -120,7 +160,8 @@ def _flash_run(design, source, rule):
 @pytest.fixture(scope="session")
 def gen():
     """The generators: relief, sphere, light_dirs, lambert, phong, lstsq_fit, ptm_file,
-    small (a design); flash_run (a film's excess over its targets, see _flash_run)."""
+    compressed_ptm, smooth_planes, small (a design); flash_run (a film's excess over its
+    targets, see _flash_run)."""
     class G:
         relief = staticmethod(_relief)
         sphere = staticmethod(_sphere)
@@ -129,6 +170,8 @@ def gen():
         phong = staticmethod(_phong)
         lstsq_fit = staticmethod(_lstsq_fit)
         ptm_file = staticmethod(_ptm_file)
+        compressed_ptm = staticmethod(_compressed_ptm)
+        smooth_planes = staticmethod(_smooth_planes)
         small = staticmethod(_small)
         flash_run = staticmethod(_flash_run)
 

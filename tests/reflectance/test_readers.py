@@ -25,43 +25,13 @@ def _jpeg(plane):
     return buf.getvalue()
 
 
-def _jpeg_ptm(fmt, planes, scale, bias, reference, transform, fixes):
-    """A JPEG PTM: ``planes`` (P, h, w) uint8 target bytes, row 0 the image's top; plane p is
-    stored as the residual against ``reference[p]`` (inverted when ``transform[p]``), in file
-    order (bottom row first); ``fixes`` {p: [(file index, byte)]} go in the side information."""
-    p_count, h, w = planes.shape
-    order = list(range(p_count))[::-1]  # decode the last plane first: references must follow
-    ref = list(reference)
-    streams, side = [], []
-    for p in range(p_count):
-        target = planes[p][::-1].astype(int)  # file order
-        if ref[p] >= 0:
-            r = planes[ref[p]][::-1].astype(int)
-            target = (target - (255 - r if transform[p] else r) + 128) % 256
-        streams.append(_jpeg(target))
-        side.append(b"".join(struct.pack(">IB", i, v) for i, v in fixes.get(p, [])))
-    lines = ["PTM_1.2", fmt, str(w), str(h), " ".join(repr(float(s)) for s in scale),
-             " ".join(str(b) for b in bias), "100", " ".join(map(str, transform)),
-             " ".join(["0"] * p_count), " ".join(["0"] * p_count), " ".join(map(str, order)),
-             " ".join(map(str, ref)), " ".join(str(len(s)) for s in streams),
-             " ".join(str(len(s)) for s in side)]
-    body = b"".join(a + b for a, b in zip(streams, side, strict=True))
-    return ("\n".join(lines) + "\n").encode() + body
+def _jpeg_ptm(gen, fmt, planes, scale, bias, reference, transform, fixes):
+    return gen.compressed_ptm(fmt, planes, scale, bias, reference, transform, fixes, _jpeg)
 
 
-def _smooth_planes(count, h, w, seed):
-    rng = np.random.default_rng(seed)
-    y, x = np.mgrid[0:h, 0:w] / max(h, w)
-    out = []
-    for _ in range(count):
-        a, b, c = rng.uniform(40, 90, 3)
-        out.append(128 + a * np.sin(3 * x + c) * np.cos(2 * y) + b * (y - 0.5))
-    return np.clip(np.rint(out), 20, 235).astype(np.uint8)
-
-
-def test_jpeg_lrgb_with_prediction_inversion_and_side_information(tmp_path):
+def test_jpeg_lrgb_with_prediction_inversion_and_side_information(tmp_path, gen):
     h, w = 24, 40
-    planes = _smooth_planes(9, h, w, 1)
+    planes = gen.smooth_planes(9, h, w, 1)
     # plane 2 predicted from 8, plane 4 from the inverted 7, plane 1 from 2 (a chain)
     reference = [-1, 2, 8, -1, 7, -1, -1, -1, -1]
     transform = [0, 0, 0, 0, 1, 0, 0, 0, 0]
@@ -69,7 +39,7 @@ def test_jpeg_lrgb_with_prediction_inversion_and_side_information(tmp_path):
     scale = (0.5, 0.4, 0.3, 0.9, 0.8, 1.2)
     bias = (128, 120, 130, 100, 110, 0)
     path = tmp_path / "j.ptm"
-    path.write_bytes(_jpeg_ptm("PTM_FORMAT_JPEG_LRGB", planes, scale, bias, reference,
+    path.write_bytes(_jpeg_ptm(gen, "PTM_FORMAT_JPEG_LRGB", planes, scale, bias, reference,
                                transform, fixes))
     ptm = read_ptm(path)
     assert ptm.format == "PTM_FORMAT_JPEG_LRGB" and (ptm.height, ptm.width) == (h, w)
@@ -87,11 +57,11 @@ def test_jpeg_lrgb_with_prediction_inversion_and_side_information(tmp_path):
                                               abs=0.03)
 
 
-def test_jpeg_rgb_planes_are_coefficient_major(tmp_path):
+def test_jpeg_rgb_planes_are_coefficient_major(tmp_path, gen):
     h, w = 16, 20
-    planes = _smooth_planes(18, h, w, 2)
+    planes = gen.smooth_planes(18, h, w, 2)
     path = tmp_path / "r.ptm"
-    path.write_bytes(_jpeg_ptm("PTM_FORMAT_JPEG_RGB", planes, (1.0,) * 6, (0,) * 6,
+    path.write_bytes(_jpeg_ptm(gen, "PTM_FORMAT_JPEG_RGB", planes, (1.0,) * 6, (0,) * 6,
                                [-1] * 18, [0] * 18, {}))
     ptm = read_ptm(path)
     # coefficient k of channel c is plane 3 k + c
@@ -106,9 +76,10 @@ def test_jpeg_rgb_planes_are_coefficient_major(tmp_path):
     (lambda r: r[:-10], "the planes' sizes add up"),
     (lambda r: r.replace(b"\n100\n", b"\nhigh\n"), "quality line"),
 ])
-def test_broken_jpeg_ptms_are_refused(tmp_path, edit, needle):
-    planes = _smooth_planes(9, 8, 8, 3)
-    raw = _jpeg_ptm("PTM_FORMAT_JPEG_LRGB", planes, (1.0,) * 6, (0,) * 6, [-1] * 9, [0] * 9, {})
+def test_broken_jpeg_ptms_are_refused(tmp_path, gen, edit, needle):
+    planes = gen.smooth_planes(9, 8, 8, 3)
+    raw = _jpeg_ptm(gen, "PTM_FORMAT_JPEG_LRGB", planes, (1.0,) * 6, (0,) * 6, [-1] * 9,
+                    [0] * 9, {})
     (tmp_path / "b.ptm").write_bytes(edit(raw))
     with pytest.raises(ReflectanceCorrupt, match=needle):
         read_ptm(tmp_path / "b.ptm")
