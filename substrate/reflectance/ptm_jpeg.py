@@ -27,11 +27,13 @@ there. Coefficients are then ``(byte - bias) * scale`` as for the uncompressed f
 Sources of the layout: the JPEG formats as RTIViewer's and Relight's readers read them
 (docs/film.md). That the JPEG-LS formats carry the same seven lines and the same planes,
 each plane a JPEG-LS stream instead, is how the two public readers that parse their header
-read them: ``thefranke/ptmconvert`` ``src/taf_ptm.h`` (commit af7d0585fa40, ``is_compressed``
-and ``get_epp``: JPEG and JPEG-LS alike, 9 planes for LRGB, 18 for RGB) and REMOTION's
+read them: ``thefranke/ptmconvert`` ``src/taf_ptm.h`` (commit
+af7d0585fa40f22e887ddb88e764bc1b05111fdd, ``is_compressed`` and ``get_epp``: JPEG and
+JPEG-LS alike, 9 planes for LRGB, 18 for RGB) and REMOTION's
 Cinema 4D PTM shader (``PTMshader``, 2004: one header path for ``JPEG_*`` and ``JPEGLS_*``); the
-coding itself is HP Labs' (Motta and Weinberger, "Compression of Polynomial Texture Maps",
-HPL-2000-143). Neither reader decodes the JPEG-LS planes, and no JPEG-LS PTM file is public.
+coding is HP Labs' (Motta and Weinberger, "Compression of Polynomial Texture Maps",
+HPL-2000-143: lossless, near-lossless and lossy coding of PTMs with JPEG and JPEG-LS). Neither
+reader decodes the JPEG-LS planes, and no JPEG-LS PTM file is public.
 """
 
 from __future__ import annotations
@@ -51,8 +53,8 @@ __all__ = ["JPEG_FORMATS", "decode_jpeg_ptm"]
 JPEG_FORMATS = {"PTM_FORMAT_JPEG_LRGB": 9, "PTM_FORMAT_JPEG_RGB": 18,
                 "PTM_FORMAT_JPEGLS_LRGB": 9, "PTM_FORMAT_JPEGLS_RGB": 18}
 _MAX_QUALITY_DIGITS = 4
-#: JPEG-LS markers: start of image, start of frame (SOF55), start of scan
-_SOI, _SOF55, _SOS = 0xD8, 0xF7, 0xDA
+#: JPEG-LS markers: start of image, start of frame (SOF55), start of scan, end of image
+_SOI, _SOF55, _SOS, _EOI = 0xD8, 0xF7, 0xDA, 0xD9
 
 
 def _int_line(raw: bytes, pos: int, count: int, name: str, path) -> tuple[list[int], int]:
@@ -65,8 +67,8 @@ def _int_line(raw: bytes, pos: int, count: int, name: str, path) -> tuple[list[i
     except ValueError:
         vals = []
     if len(vals) != count or len(toks) != count:
-        raise _corrupt(path, f"compression header line {name!r} must hold {count} whole numbers, not "
-                             f"{raw[pos:end][:80]!r}")
+        raise _corrupt(path, f"compression header line {name!r} must hold {count} whole "
+                             f"numbers, not {raw[pos:end][:80]!r}")
     return vals, end + 1
 
 
@@ -100,6 +102,9 @@ def _jpegls_plane(stream: bytes, w: int, h: int, p: int, path, fmt: str) -> np.n
                f"a {frame[1]} x {frame[2]} px JPEG-LS of {frame[3]} component(s), "
                f"{frame[0]} bits")
         raise _corrupt(path, f"plane {p} is {got}, must be an 8-bit grey JPEG-LS of {w} x {h}")
+    if stream[-2:] != bytes((0xFF, _EOI)):  # CharLS can take 20 s over a cut stream
+        raise _corrupt(path, f"plane {p}: its JPEG-LS stream does not end with the end-of-image "
+                             "marker (FF D9): truncated")
     try:
         a = np.asarray(imagecodecs.jpegls_decode(stream))
     except (RuntimeError, ValueError, MemoryError) as e:
