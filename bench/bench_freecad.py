@@ -40,6 +40,12 @@ the file's import result, not its entities: one ``Part::Feature`` (a single soli
 compound) survives, anything else crashes. The GUI's ``ImportGui`` applies the colours to the
 GUI's File > Import (``ImportGui.insert``) did not crash on any file here; ``merge=False``
 never folds.
+
+Our instanced master avoids it (``step_cell._occurrence_colour``): its top product holds the
+master assembly as one occurrence with a colour of its own, which FreeCAD wraps in a
+``Part::Compound2`` (a ``Part::Feature``) and collapses the one-component top to; nothing is
+folded. The reference rows ``the same as one occurrence`` (crashes) and ``the same,
+occurrence coloured`` (opens) show that it is the colour that does it.
 FreeCAD is never needed by the test suite; this is a benchmark.
 
     apt-get install -y freecad xvfb        # Debian's FreeCAD 0.20.2; xvfb for the GUI path
@@ -181,9 +187,11 @@ def freecad_import(path: Path, how: str, work: Path, timeout: float, kw: dict | 
     return res
 
 
-def occ_reference_assembly(path: Path) -> Path:
+def occ_reference_assembly(path: Path, wrap: str = "") -> Path:
     """The smallest assembly OCC's own STEPCAFControl_Writer writes: a box and two placed
-    occurrences of one sphere part (to tell FreeCAD's handling of any assembly from ours)."""
+    occurrences of one sphere part (to tell FreeCAD's handling of any assembly from ours).
+    ``wrap="plain"`` puts it as the one occurrence of a top assembly, ``wrap="coloured"``
+    gives that occurrence a surface colour of its own (the form of our instanced master)."""
     from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeSphere
     from OCP.gp import gp_Trsf, gp_Vec
     from OCP.STEPCAFControl import STEPCAFControl_Writer
@@ -204,6 +212,15 @@ def occ_reference_assembly(path: Path) -> Path:
         t = gp_Trsf()
         t.SetTranslation(gp_Vec(x, y, z))
         tool.AddComponent(top, part, TopLoc_Location(t))
+    if wrap:
+        from OCP.Quantity import Quantity_Color, Quantity_TOC_RGB
+        from OCP.XCAFDoc import XCAFDoc_ColorSurf
+
+        outer = tool.NewShape()
+        occurrence = tool.AddComponent(outer, top, TopLoc_Location())
+        if wrap == "coloured":
+            XCAFDoc_DocumentTool.ColorTool_s(doc.Main()).SetColor(
+                occurrence, Quantity_Color(0.5, 0.5, 0.55, Quantity_TOC_RGB), XCAFDoc_ColorSurf)
     tool.UpdateAssemblies()
     w = STEPCAFControl_Writer()
     w.Transfer(doc, STEPControl_AsIs)
@@ -335,6 +352,10 @@ def freecad_written(work: Path) -> list[tuple[str, Path, int]]:
 def reference_files(work: Path) -> list[tuple[str, Path, int]]:
     """(label, path, solids expected) of the files no code of ours wrote."""
     return [("OCC's own 3-part assembly", occ_reference_assembly(work / "occ_asm.step"), 3),
+            ("the same as one occurrence", occ_reference_assembly(work / "occ_wrap.step",
+                                                                  "plain"), 3),
+            ("the same, occurrence coloured", occ_reference_assembly(
+                work / "occ_wrap_col.step", "coloured"), 3),
             ("OCC assembly, no colour/name", occ_plain_assembly(work / "occ_plain.step"), 2),
             ("two roots, no assembly", two_roots(work / "two_roots.step"), 2),
             *freecad_written(work), *cadquery_assemblies(work)]

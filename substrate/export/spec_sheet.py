@@ -191,9 +191,8 @@ def _cad_forms(design: Design, artifacts: dict[str, dict[str, Any]], refs: str
     inst = _have(artifacts, "master_instanced_step")
     add("Opening or quoting in CAD", inst, "the instanced STEP: an assembly of the plate "
         f"with its marks and one cap part placed on each of the {design.dimple_count:,} sites "
-        "(mirrored); FreeCAD: File > Import, in scripts Import.insert(path, doc, "
-        "merge=False) (FreeCAD 0.20's scripted import with its default merge crashes on "
-        "every STEP assembly)",
+        "(mirrored); FreeCAD 0.20 opens it through File > Import and, in scripts, "
+        "Import.insert(path, doc) with its default preferences",
         "no instanced STEP in this build")
     out.append({"process": "Sheets larger than a vendor takes in one file", "files": [],
                 "use": "tiles cut along the lattice: substrate tiles DESIGN --tile-size WxH "

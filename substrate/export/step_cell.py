@@ -7,8 +7,10 @@
   systems (and OCC's own ``STEPCAFControl_Writer``) write one: a product per part, the plate
   with its fiducials and the cap, each one solid; a product ``row of n caps`` per row length,
   holding its n caps (or, where there are many row lengths, one ``run of 2**k caps`` per
-  binary digit of n, each run two of the run below; :data:`DIRECT_OCCURRENCES`); and the top
-  product, holding the plate and one row on every row of the lattice. Each occurrence is a
+  binary digit of n, each run two of the run below; :data:`DIRECT_OCCURRENCES`); the master
+  product, holding the plate and one row on every row of the lattice; and the file's top
+  product, holding the master once, that occurrence coloured (:func:`_occurrence_colour`:
+  the form FreeCAD 0.20's ``Import.insert`` takes with its defaults). Each occurrence is a
   ``NEXT_ASSEMBLY_USAGE_OCCURRENCE`` with its ``CONTEXT_DEPENDENT_SHAPE_REPRESENTATION``
   (``REPRESENTATION_RELATIONSHIP_WITH_TRANSFORMATION`` through an
   ``ITEM_DEFINED_TRANSFORMATION`` of two placements). A reader

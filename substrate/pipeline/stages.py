@@ -85,9 +85,9 @@ def stage_cad_forms(ctx: BuildContext) -> None:
     p, meta = write_instanced_step(d, ctx.path(f"{ctx.stem}_master_instanced.step"),
                                    features=feats)
     ctx.add("master_instanced_step", p, "master, instanced: an assembly of the plate with its "
-            "marks and one cap part placed on every lattice site through row sub-assemblies; "
-            "AP214, mm; FreeCAD opens it through File > Import (scripts: Import.insert with "
-            "merge=False)",
+            "marks and one cap part placed on every lattice site through row sub-assemblies, "
+            "held once (a coloured occurrence) by the file's top product; AP214, mm; FreeCAD "
+            "0.20 opens it through File > Import and through Import.insert with its defaults",
             **meta, **facts)
 
 
