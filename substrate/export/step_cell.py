@@ -330,12 +330,11 @@ def _occurrence_colour(W: Part21Writer, ctx: _Context, pds: int, origin: int, it
     sr = W.add(f"SHAPE_REPRESENTATION('',(#{origin}),#{ctx.ctx})")
     W.add(f"SHAPE_DEFINITION_REPRESENTATION(#{pds},#{sr})")
     rgb = ",".join(real(MASTER_COLOUR))
-    c = W.add(f"COLOUR_RGB('nickel',{rgb})")
-    fill = W.add(f"FILL_AREA_STYLE_COLOUR('',#{c})")
-    fill = W.add(f"FILL_AREA_STYLE('',(#{fill}))")
-    fill = W.add(f"SURFACE_STYLE_FILL_AREA(#{fill})")
-    side = W.add(f"SURFACE_SIDE_STYLE('',(#{fill}))")
-    usage = W.add(f"SURFACE_STYLE_USAGE(.BOTH.,#{side})")
-    style = W.add(f"PRESENTATION_STYLE_BY_CONTEXT((#{usage}),#{sr})")
+    ref = W.add(f"COLOUR_RGB('nickel',{rgb})")
+    for wrap in ("FILL_AREA_STYLE_COLOUR('',#{})", "FILL_AREA_STYLE('',(#{}))",
+                 "SURFACE_STYLE_FILL_AREA(#{})", "SURFACE_SIDE_STYLE('',(#{}))",
+                 "SURFACE_STYLE_USAGE(.BOTH.,#{})"):
+        ref = W.add(wrap.format(ref))  # each style entity holds the one before
+    style = W.add(f"PRESENTATION_STYLE_BY_CONTEXT((#{ref}),#{sr})")
     styled = W.add(f"STYLED_ITEM('color',(#{style}),#{item})")
     W.add(f"MECHANICAL_DESIGN_GEOMETRIC_PRESENTATION_REPRESENTATION('',(#{styled}),#{ctx.ctx})")
