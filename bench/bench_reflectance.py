@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from registration.mask import MaskOptions
 from substrate import preset
 from substrate.optics import Film
 from substrate.reflectance import (
@@ -299,7 +300,7 @@ def rip_table(work: Path, ptm: Path) -> list[dict]:
         folder = work / str(dpi)
         folder.mkdir(parents=True, exist_ok=True)
         job = prepare(design, ReflectanceOptions(source=ptm, halftone="hex27", dpi=dpi),
-                      toner_side="down", scale_x=1.003, scale_y=0.997)
+                      MaskOptions(toner_side="down", scale_x=1.003, scale_y=0.997))
         arts, _ = write_reflectance_film(job, folder, "rip")
         files = {a.role: a.path for a in arts}
         with Image.open(files["reflectance_film_tiff"]) as im:

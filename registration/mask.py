@@ -28,7 +28,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal, get_args
 
 from substrate.errors import OptionError
 from substrate.model.design import Design
@@ -71,12 +71,18 @@ from .mask_fit import band_inside, outline_ring, text_box
 
 log = logging.getLogger(__name__)
 
-__all__ = ["MaskOptions", "mask_artwork", "fiducials_csv", "TONER_SIDES", "LATTICE_MODES",
+__all__ = ["MaskOptions", "TonerSide", "LatticeMode", "artwork_meta", "mask_artwork",
+           "fiducials_csv", "TONER_SIDES", "LATTICE_MODES",
            "MAX_SCALE_ERROR", "check_mask_options", "CSV_COLUMNS", "mark_pieces",
            "page_transform", "mask_text"]
 
-TONER_SIDES = ("down", "up")
-LATTICE_MODES = ("none", "dots", "rims")
+#: which side of the film the toner is on: "down" (on the dimples, the artwork mirrored)
+#: or "up" (drawn as seen)
+TonerSide = Literal["down", "up"]
+TONER_SIDES: tuple[TonerSide, ...] = get_args(TonerSide)
+#: the artwork's extra layer: nothing, a dot at each dimple centre, or each rim circle
+LatticeMode = Literal["none", "dots", "rims"]
+LATTICE_MODES: tuple[LatticeMode, ...] = get_args(LatticeMode)
 #: printer factors further than this from 1 are refused (printers are off 0.1 to 0.5 %)
 MAX_SCALE_ERROR = 0.05
 CSV_COLUMNS = ("id", "kind", "size_mm", "part_x_mm", "part_y_mm", "mask_x_mm", "mask_y_mm")
@@ -237,7 +243,7 @@ def check_printer_factors(scale_x: float, scale_y: float) -> None:
 
 
 def check_mask_options(toner_side: str, scale_x: float, scale_y: float,
-                       lattice: str = "none") -> None:
+                       lattice: LatticeMode = "none") -> None:
     """Refuse bad mask options (the message names the value and the rule)."""
     if toner_side not in TONER_SIDES:
         raise OptionError(f"toner-side={toner_side!r} must be one of {', '.join(TONER_SIDES)}")
@@ -251,14 +257,14 @@ class MaskOptions:
     """How the mask artwork is drawn; validated on construction."""
 
     #: "down": toner on the dimples, artwork mirrored; "up": drawn as seen
-    toner_side: str = "down"
+    toner_side: TonerSide = "down"
     #: the printer's measured factors, printed / drawn length (``substrate calibration``)
     scale_x: float = 1.0
     scale_y: float = 1.0
     #: extra layer: "none", "dots" (a dot at each dimple centre) or "rims" (each rim circle)
-    lattice: str = "none"
+    lattice: LatticeMode = "none"
     #: the part the mask is laid on
-    polarity: str = "substrate"
+    polarity: Polarity = Polarity.SUBSTRATE
     #: also write GDSII
     gds: bool = False
     #: list every dimple centre in the fiducials CSV
@@ -266,7 +272,7 @@ class MaskOptions:
 
     def __post_init__(self) -> None:
         check_mask_options(self.toner_side, self.scale_x, self.scale_y, self.lattice)
-        object.__setattr__(self, "polarity", Polarity.parse(self.polarity).value)
+        object.__setattr__(self, "polarity", Polarity.parse(self.polarity))
 
     @property
     def mirrored(self) -> bool:
@@ -357,7 +363,7 @@ def _print_lines(design: Design, fids: list[Fiducial], opts: MaskOptions,
                  bars_mm: dict[str, int]) -> list[str]:
     """The print line along the top edge: design, polarity, mirror mode, printer scale and
     how to print."""
-    relief = "recessed" if opts.polarity == "substrate" else "standing"
+    relief = "recessed" if opts.polarity == Polarity.SUBSTRATE else "standing"
     marks = [f for f in fids if f.kind in MARK_KINDS]
     sx, sy = opts.scale_x, opts.scale_y
     return [
@@ -456,7 +462,7 @@ def _free_text(art: Artwork, design: Design, fids: list[Fiducial], top: list[str
     return 0.0
 
 
-def _lattice_layer(design: Design, lattice: str) -> Layer:
+def _lattice_layer(design: Design, lattice: LatticeMode) -> Layer:
     """A dot at each dimple centre (``"dots"``) or each rim circle (``"rims"``)."""
     lay = Layer("lattice")
     c = design.lattice.centers
@@ -473,7 +479,7 @@ def page_transform(design: Design, opts: MaskOptions) -> PageTransform:
     """Part coordinates -> page coordinates: the toner mirror, the printer factors and, on a
     master, its mirrored frame (x -> W - x; see the manifest's 'frames'), so a mask laid on
     the master mirrors once more."""
-    frame_mirror = opts.polarity == "master"
+    frame_mirror = opts.polarity == Polarity.MASTER
     return PageTransform(design.size_mm, mirror=opts.mirrored != frame_mirror,
                          scale_x=opts.scale_x, scale_y=opts.scale_y)
 
@@ -483,7 +489,7 @@ def _mask_info(design: Design, opts: MaskOptions, t: PageTransform, bars_mm: dic
     """The JSON-ready facts of :func:`mask_artwork`."""
     W, H = design.size_mm
     mirrored = opts.mirrored
-    on_master = opts.polarity == "master"
+    on_master = opts.polarity == Polarity.MASTER
     return {
         "page_mm": [W, H],
         "page": "the plate: a film cut along the printed outline lies on the part edge to edge",
@@ -506,11 +512,11 @@ def _mask_info(design: Design, opts: MaskOptions, t: PageTransform, bars_mm: dic
     }
 
 
-def mask_artwork(design: Design, fiducials: list[Fiducial] | None = None, *,
-                 toner_side: str = "down", scale_x: float = 1.0, scale_y: float = 1.0,
-                 polarity: str = "substrate", lattice: str = "none"
+def mask_artwork(design: Design, fiducials: list[Fiducial] | None = None,
+                 opts: MaskOptions | None = None
                  ) -> tuple[Artwork, PageTransform, dict[str, Any]]:
-    """The mask's registration artwork for ``design``.
+    """The mask's registration artwork for ``design``, drawn as ``opts`` say (default:
+    :class:`MaskOptions`).
 
     Returns
     -------
@@ -521,23 +527,20 @@ def mask_artwork(design: Design, fiducials: list[Fiducial] | None = None, *,
     info
         JSON-ready facts: page, mirror mode, factors, bar lengths, read-out formulas.
     """
-    opts = MaskOptions(toner_side=toner_side, scale_x=scale_x, scale_y=scale_y,
-                       polarity=polarity, lattice=lattice)
+    opts = MaskOptions() if opts is None else opts
     fids = place_fiducials(design) if fiducials is None else fiducials
     by_id = {f.id: f for f in fids}
     art = _feature_artwork(design, fids)
     dropped: list[dict[str, str]] = []
     bars_mm = _draw_scale_bars(art, design, _field_box(design), _reach(by_id, ("F3", "V3x"), 0),
                                _reach(by_id, ("F2", "V2y"), 1), fids, dropped)
-    readouts, _ = _readouts(by_id, scale_x, scale_y)
+    readouts, _ = _readouts(by_id, opts.scale_x, opts.scale_y)
     top, th = _add_text(art, design, fids, opts, bars_mm, dropped)
-    if lattice != "none":
-        art.layers.append(_lattice_layer(design, lattice))
+    if opts.lattice != "none":
+        art.layers.append(_lattice_layer(design, opts.lattice))
     t = page_transform(design, opts)
-    art.title = f"{design.name} mask registration artwork ({toner_side} toner side)"
-    art.meta = {"subject": "; ".join(top), "design": design.name, "polarity": opts.polarity,
-                "toner_side": toner_side, "mirrored": opts.mirrored, "scale_x": scale_x,
-                "scale_y": scale_y, "print": "100 % / actual size"}
+    art.title = f"{design.name} mask registration artwork ({opts.toner_side} toner side)"
+    art.meta = artwork_meta(design, opts, top)
     info = _mask_info(design, opts, t, bars_mm, readouts, th)
     if dropped:
         info["mask_dropped"] = dropped
@@ -558,15 +561,18 @@ def _add_text(art: Artwork, design: Design, fids: list[Fiducial], opts: MaskOpti
     return top, th
 
 
-def mask_text(design: Design, fids: list[Fiducial], bars_mm: dict[str, int], *,
-              toner_side: str = "down", scale_x: float = 1.0, scale_y: float = 1.0,
-              polarity: str = "substrate", lattice: str = "none"
-              ) -> tuple[Layer, float, list[dict[str, str]], list[str]]:
+def artwork_meta(design: Design, opts: MaskOptions, top: list[str]) -> dict[str, Any]:
+    """The artwork's document facts (PDF metadata): its print lines and how it is drawn."""
+    return {"subject": "; ".join(top), "design": design.name, "polarity": opts.polarity,
+            "toner_side": opts.toner_side, "mirrored": opts.mirrored, "scale_x": opts.scale_x,
+            "scale_y": opts.scale_y, "print": "100 % / actual size"}
+
+
+def mask_text(design: Design, fids: list[Fiducial], bars_mm: dict[str, int],
+              opts: MaskOptions) -> tuple[Layer, float, list[dict[str, str]], list[str]]:
     """The text layer :func:`mask_artwork` draws for ``design`` (page coordinates), its cap
     height, what it left out and the print lines, without the rest of the artwork: a
     panel's parts differ only in it (the serial)."""
-    opts = MaskOptions(toner_side=toner_side, scale_x=scale_x, scale_y=scale_y,
-                       polarity=polarity, lattice=lattice)
     art = Artwork(design.size_mm, [Layer("text")])
     dropped: list[dict[str, str]] = []
     top, th = _add_text(art, design, fids, opts, bars_mm, dropped)

@@ -25,7 +25,14 @@ import numpy as np
 
 from .artwork import Artwork, Layer, PageTransform, Piece, text_pieces, text_size
 from .fiducials import FRAME_OUTER, place_fiducials
-from .mask import MaskOptions, mark_pieces, mask_artwork, mask_text, page_transform
+from .mask import (
+    MaskOptions,
+    artwork_meta,
+    mark_pieces,
+    mask_artwork,
+    mask_text,
+    page_transform,
+)
 from .panel import PANEL_GAP_MM, PANEL_MARK_IDS
 
 log = logging.getLogger(__name__)
@@ -42,12 +49,12 @@ PANEL_TEXT_MIN_MM = 0.2
 TEXT_PITCH = 1.6
 
 
-def artwork_for(design: Any, fids: list | None = None, **opts: Any
+def artwork_for(design: Any, fids: list | None = None, opts: MaskOptions | None = None
                 ) -> tuple[Artwork, PageTransform, dict[str, Any]]:
     """:func:`panel_mask_artwork` for a panel, :func:`mask_artwork` for a part."""
     if design.panel is None:
-        return mask_artwork(design, fids, **opts)
-    return panel_mask_artwork(design, fids, **opts)
+        return mask_artwork(design, fids, opts)
+    return panel_mask_artwork(design, fids, opts)
 
 
 def part_design(design: Any, part: Any) -> Any:
@@ -55,30 +62,30 @@ def part_design(design: Any, part: Any) -> Any:
     return design.part.replace(name=part.serial)
 
 
-def part_artwork(design: Any, part: Any, **opts: Any
+def part_artwork(design: Any, part: Any, opts: MaskOptions | None = None
                  ) -> tuple[Artwork, PageTransform, dict[str, Any]]:
     """The artwork of one part of a panel alone, in its own part coordinates (its page is
     the part), its print line starting with the part's serial."""
     d = part_design(design, part)
-    return mask_artwork(d, place_fiducials(design.part), **opts)
+    return mask_artwork(d, place_fiducials(design.part), opts)
 
 
-def part_artworks(design: Any, **opts: Any
+def part_artworks(design: Any, opts: MaskOptions | None = None
                   ) -> Iterator[tuple[Any, Artwork, PageTransform, dict[str, Any]]]:
     """(placement, artwork, transform, facts) of every part of the panel, as
     :func:`part_artwork` draws them, in the panel's order. The parts are one part under
     different serials: the first is drawn whole, the others are its artwork with their own
     text layer (print lines and read-outs), so a 999-part panel draws the marks, verniers
     and scale bars once, not 999 times."""
-    parts = design.panel.parts
-    first, t, info = part_artwork(design, parts[0], **opts)
+    parts, opts = design.panel.parts, MaskOptions() if opts is None else opts
+    first, t, info = part_artwork(design, parts[0], opts)
     yield parts[0], first, t, info
     fids = place_fiducials(design.part)
     bars = info["scale_bars_mm"]
-    own = mask_text(part_design(design, parts[0]), fids, bars, **opts)[2]  # the text's notes
+    own = mask_text(part_design(design, parts[0]), fids, bars, opts)[2]  # the text's notes
     ahead = [d for d in info.get("mask_dropped", []) if d not in own]  # the scale bars'
     for p in parts[1:]:
-        text, th, dropped, top = mask_text(part_design(design, p), fids, bars, **opts)
+        text, th, dropped, top = mask_text(part_design(design, p), fids, bars, opts)
         art = Artwork(first.page_mm, [text if lay.name == "text" else lay
                                       for lay in first.layers],
                       first.title.replace(parts[0].serial, p.serial, 1),
@@ -160,29 +167,29 @@ def _panel_page(design: Any, fids: list, opts: MaskOptions
     return own.transformed(t), t, lines
 
 
-def check_artwork(design: Any, fids: list | None = None, **opts: Any) -> None:
+def check_artwork(design: Any, fids: list | None = None, opts: MaskOptions | None = None
+                  ) -> None:
     """Refuse what :func:`artwork_for` refuses, without drawing it all: for a panel, its own
     page and its first part (every other part is that part's artwork with its own text,
     which is fitted or left out, never refused), so a build of 999 parts starts at once."""
     if design.panel is None:
-        mask_artwork(design, fids, **opts)
+        mask_artwork(design, fids, opts)
         return
-    _panel_page(design, place_fiducials(design) if fids is None else fids, MaskOptions(**opts))
-    part_artwork(design, design.panel.parts[0], **opts)
+    opts = MaskOptions() if opts is None else opts
+    _panel_page(design, place_fiducials(design) if fids is None else fids, opts)
+    part_artwork(design, design.panel.parts[0], opts)
 
 
-def panel_mask_artwork(design: Any, fiducials: list | None = None, *, toner_side: str = "down",
-                       scale_x: float = 1.0, scale_y: float = 1.0, polarity: str = "substrate",
-                       lattice: str = "none") -> tuple[Artwork, PageTransform, dict[str, Any]]:
+def panel_mask_artwork(design: Any, fiducials: list | None = None,
+                       opts: MaskOptions | None = None
+                       ) -> tuple[Artwork, PageTransform, dict[str, Any]]:
     """The whole panel's artwork (page = the sheet), its transform and its facts; the same
     return as :func:`registration.mask.mask_artwork`."""
-    kw = dict(toner_side=toner_side, scale_x=scale_x, scale_y=scale_y, polarity=polarity,
-              lattice=lattice)
-    opts = MaskOptions(**kw)
+    opts = MaskOptions() if opts is None else opts
     fids = place_fiducials(design) if fiducials is None else fiducials
     art, t, lines = _panel_page(design, fids, opts)
     info: dict[str, Any] = {}
-    for p, part_art, tk, part_info in part_artworks(design, **kw):
+    for p, part_art, tk, part_info in part_artworks(design, opts):
         info = part_info  # the facts of a part: the last one's
         d = np.array([t.bx - tk.bx + t.ax * p.offset[0], t.by - tk.by + t.ay * p.offset[1]])
         for lay in part_art.layers:
@@ -197,10 +204,8 @@ def panel_mask_artwork(design: Any, fiducials: list | None = None, *, toner_side
                 mine.rings = moved.rings if mine.rings is None else np.vstack([mine.rings,
                                                                                moved.rings])
                 mine.ring_r, mine.ring_w = moved.ring_r, moved.ring_w
-    art.title = f"{design.name} panel mask artwork ({toner_side} toner side)"
-    art.meta = {"subject": "; ".join(lines), "design": design.name, "polarity": opts.polarity,
-                "toner_side": toner_side, "mirrored": opts.mirrored, "scale_x": scale_x,
-                "scale_y": scale_y, "print": "100 % / actual size"}
+    art.title = f"{design.name} panel mask artwork ({opts.toner_side} toner side)"
+    art.meta = artwork_meta(design, opts, lines)
     return art, t, _panel_info(design, info, t, lines)
 
 

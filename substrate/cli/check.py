@@ -12,15 +12,16 @@ import dataclasses
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from ..errors import OptionError, OutputError
 from ..metrology.check import CheckOptions, CheckResult
 from ..metrology.check.params import DEFAULTS
-from ..metrology.check.result import overall_exit, overall_verdict
+from ..metrology.check.result import PolarityChoice, overall_exit, overall_verdict
 from ..metrology.check.run import check_files, report_paths, write_csv, write_reports
 from ..model.design import Design, Tolerances, load_design
 from ..model.panel import choose_part
+from ..model.polarity import POLARITIES, Polarity
 from .common import (
     EXIT_INVALID,
     add_scan_memory_arg,
@@ -60,7 +61,7 @@ def register(sub: Any) -> None:
                    help="the instrument's files, as exported (several scans of one part)")
     p.add_argument("--design", type=Path, required=True, metavar="PATH",
                    help="a build's manifest.json (or its folder), or a design file")
-    p.add_argument("--polarity", choices=("auto", "master", "substrate"), default="auto",
+    p.add_argument("--polarity", choices=("auto", *POLARITIES), default="auto",
                    help="caps standing up (master) or dimples cut in (substrate); "
                         "default: from the scan")
     p.add_argument("--tip-radius-um", type=float, metavar="UM",
@@ -125,37 +126,51 @@ def _outputs(args: argparse.Namespace) -> None:
                           "scans: once per SCAN, in order")
 
 
-def _part(args: argparse.Namespace, design: Design) -> tuple[Design, dict | None]:
+class _Part(NamedTuple):
+    """What ``--part`` and ``--panel-frame`` give: the design checked, its manifest entry
+    (None: not a panel's part), the ``--line`` and ``--origin`` positions in its coordinates."""
+
+    design: Design
+    entry: dict | None
+    lines: list | None
+    origin: list | None
+
+
+def _part(args: argparse.Namespace, design: Design) -> _Part:
     """A panel's part ``--part K``: its design, its manifest entry; positions moved from
     panel to part coordinates with ``--panel-frame``."""
     design, p = choose_part(design, args.part)
     if p is None:
         if args.panel_frame:
             raise OptionError("--panel-frame needs a panel design and --part K")
-        return design, None
+        return _Part(design, None, args.line, args.origin)
     ox, oy = p.offset if args.panel_frame else (0.0, 0.0)
-    args.line = args.line and [[x0 - ox, y0 - oy, x1 - ox, y1 - oy]
-                               for x0, y0, x1, y1 in args.line]
-    args.origin = args.origin and [args.origin[0] - ox, args.origin[1] - oy]
+    lines = args.line and [[x0 - ox, y0 - oy, x1 - ox, y1 - oy] for x0, y0, x1, y1 in args.line]
+    origin = args.origin and [args.origin[0] - ox, args.origin[1] - oy]
     w, h = design.size_mm
-    for x, y in [xy for ln in args.line or [] for xy in (ln[:2], ln[2:])] + (
-            [args.origin] if args.origin else []):
+    for x, y in [xy for ln in lines or [] for xy in (ln[:2], ln[2:])] + (
+            [origin] if origin else []):
         if not (-1e-9 <= x <= w + 1e-9 and -1e-9 <= y <= h + 1e-9):
             where = "panel" if args.panel_frame else "part"
             raise OptionError(f"--line/--origin point ({x + ox:g}, {y + oy:g}) in {where} "
                               f"coordinates lies outside part {p.id} ({w:g} x {h:g} mm at "
                               f"{p.offset[0]:g}, {p.offset[1]:g} on the panel)")
-    return design, {**p.to_dict(), "frame": "panel" if args.panel_frame else "part"}
+    return _Part(design, {**p.to_dict(), "frame": "panel" if args.panel_frame else "part"},
+                 lines, origin)
+
+
+def _polarity(name: str) -> PolarityChoice:
+    return "auto" if name == "auto" else Polarity(name)
 
 
 def run(args: argparse.Namespace) -> int:
-    design, part = _part(args, load_design(manifest_path(args.design)))
+    design, part, lines, origin = _part(args, load_design(manifest_path(args.design)))
     tol = _tolerances(design, args)
     opts = _options(args)
     _outputs(args)
     results = check_files(
-        args.scan, design, tol=tol, opts=opts, polarity=args.polarity,
-        tip_radius_um=args.tip_radius_um, lines=args.line, origin=args.origin,
+        args.scan, design, tol=tol, opts=opts, polarity=_polarity(args.polarity),
+        tip_radius_um=args.tip_radius_um, lines=lines, origin=origin,
         map_frame=args.map_frame, progress=progress,
         read_options={"x_unit": args.x_unit, "z_unit": args.z_unit, "row": args.row,
                       "z_column": args.z_column, "pixel_um": args.pixel_um},

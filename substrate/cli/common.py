@@ -11,9 +11,12 @@ import time
 from pathlib import Path
 from typing import Any
 
+from registration.mask import LATTICE_MODES, TONER_SIDES
+
 from ..errors import DesignError, OptionError, ScanError
 from ..io import check_output_target
 from ..model.design import DEFAULT_PRESET, PRESETS, Design, load_design, parse_wxh, preset
+from ..model.polarity import POLARITIES, Polarity
 
 #: 0 success, 1 a check found the part out of tolerance, 2 invalid input or design,
 #: 3 a check could not decide (neither conformance nor non-conformance proven)
@@ -170,20 +173,26 @@ _DESIGN_FLAGS = {"size": "size_mm", "pitch": "pitch_mm", "margin": "margin_mm", 
                  "fiducial_kind": "fiducial_kind"}
 
 
-def design_from_args(args: argparse.Namespace) -> Design:
-    """The design a command works on: the file or preset, with the flags applied.
+def design_from_args(args: argparse.Namespace, design_file: str | None = None) -> Design:
+    """The design a command works on (:func:`design_and_notes` without the notes)."""
+    return design_and_notes(args, design_file)[0]
+
+
+def design_and_notes(args: argparse.Namespace, design_file: str | None = None
+                     ) -> tuple[Design, tuple[str, ...]]:
+    """The design a command works on: the file (``design_file``, else ``DESIGN_FILE``) or
+    preset, with the flags applied, and how the flags changed it (notes for the manifest).
 
     A preset given another ``--size`` and no ``--margin`` keeps its margin if the plate then
     holds the full registration set; otherwise (a coupon) the margin becomes the smallest
     that holds the fullest set (:func:`registration.fiducials.fit_margin`), said on the
-    console and kept in ``args.design_notes`` for the manifest."""
-    design_file = getattr(args, "design_file", None)
+    console and in a note."""
+    design_file = design_file or getattr(args, "design_file", None)
     if design_file and args.preset:
         raise DesignError("give a DESIGN_FILE or --preset, not both")
     design = load_design(design_file) if design_file else preset(args.preset or DEFAULT_PRESET)
     changes = {field: getattr(args, flag) for flag, field in _DESIGN_FLAGS.items()
                if getattr(args, flag, None) is not None}
-    args.design_notes = []
     if not design_file and "size_mm" in changes and "margin_mm" not in changes:
         from registration.fiducials import fit_margin
 
@@ -193,15 +202,14 @@ def design_from_args(args: argparse.Namespace) -> Design:
         design, note = fit_margin(make, design.margin_mm)
         if note:
             progress(note)
-            args.design_notes.append(note)
-        return design
-    return design.replace(**changes) if changes else design
+        return design, (note,) if note else ()
+    return design.replace(**changes) if changes else design, ()
 
 
 def add_mask_args(p: argparse.ArgumentParser) -> None:
     """The mask artwork options (``substrate build`` and ``substrate mask``)."""
     g = p.add_argument_group("mask artwork")
-    g.add_argument("--toner-side", choices=("down", "up"), default="down",
+    g.add_argument("--toner-side", choices=TONER_SIDES, default="down",
                    help="down: toner on the dimples, artwork mirrored (default); up: not mirrored")
     g.add_argument("--scale-x", type=float, default=1.0, metavar="F",
                    help="printer's measured x factor, printed / drawn length (see `substrate "
@@ -209,13 +217,22 @@ def add_mask_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--scale-y", type=float, default=1.0, metavar="F",
                    help="printer's measured y factor")
     g.add_argument("--gds", action="store_true", help="also write the artwork as GDSII")
-    g.add_argument("--mask-lattice", choices=("none", "dots", "rims"), default="none",
+    g.add_argument("--mask-lattice", choices=LATTICE_MODES, default="none",
                    help="extra layer: a dot at each dimple centre, or each rim circle")
     g.add_argument("--csv-dimples", action="store_true",
                    help="list every dimple centre in the fiducials CSV, part and mask frames")
 
 
-def mask_options(args: argparse.Namespace, polarity: str = "substrate"):
+#: ``--polarity`` of the commands that build both: one polarity, or ``both``
+POLARITY_CHOICES = (*POLARITIES, "both")
+
+
+def polarities_arg(value: str) -> tuple[Polarity, ...]:
+    """The polarities a ``--polarity`` of :data:`POLARITY_CHOICES` names, master first."""
+    return POLARITIES if value == "both" else (Polarity(value),)
+
+
+def mask_options(args: argparse.Namespace, polarity: Polarity = Polarity.SUBSTRATE):
     """The :class:`registration.mask.MaskOptions` the flags of :func:`add_mask_args` give."""
     from registration.mask import MaskOptions
 

@@ -15,6 +15,7 @@ from typing import Any
 
 from ..io import sha256_file
 from ..model.design import load_design
+from ..model.polarity import POLARITIES, Polarity
 from ..pipeline import BuildContext, BuildOptions, claim_out_dir, write_manifest
 from ..pipeline.stages import stage_mask, stage_reflectance
 from .common import (
@@ -34,7 +35,7 @@ def register(sub: Any) -> None:
                        description=__doc__.split("\n\n")[1].replace("\n", " "))
     p.add_argument("--design", type=Path, required=True, metavar="FILE",
                    help="a build's manifest.json (or a design file)")
-    p.add_argument("--polarity", choices=("substrate", "master"), default="substrate",
+    p.add_argument("--polarity", choices=POLARITIES[::-1], default=Polarity.SUBSTRATE,
                    help="the part the mask is laid on (default: the substrate)")
     add_mask_args(p)
     add_reflectance_args(p)
@@ -48,8 +49,8 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     design = load_design(args.design)
-    mask = mask_options(args, polarity=args.polarity)
-    options = BuildOptions(polarities=(args.polarity,), mask=mask,
+    mask = mask_options(args, polarity=Polarity(args.polarity))
+    options = BuildOptions(polarities=(mask.polarity,), mask=mask,
                            reflectance=reflectance_options(args))
     if options.reflectance is not None:  # refuse before the output folder is touched
         options.reflectance.check(design, mask.polarity, mask.lattice)

@@ -15,6 +15,7 @@ from ..export.profiles import (
     reference_profile,
     write_reference_csv,
 )
+from ..model.polarity import POLARITIES, Polarity
 from .common import EXIT_OK, add_design_args, design_from_args, manifest_path
 
 
@@ -45,20 +46,19 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--step-um", type=float, default=1.0, metavar="UM", help="sampling step (default 1)"
     )
-    p.add_argument("--polarity", choices=("master", "substrate"), help="default: the design's")
+    p.add_argument("--polarity", choices=POLARITIES, help="default: the design's")
     p.add_argument("--tip-radius-um", type=float, metavar="UM", help="add the trace of this stylus")
     p.add_argument("--out", type=Path, metavar="FILE.csv", help="output file (default: stdout)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    if getattr(args, "design_file", None):
-        args.design_file = str(manifest_path(Path(args.design_file)))
-    design = design_from_args(args)
+    design_file = args.design_file and str(manifest_path(Path(args.design_file)))
+    design = design_from_args(args, design_file)
     if args.fiducials:
-        if not args.design_file:
+        if not design_file:
             raise DesignError("--fiducials needs DESIGN_FILE to be a build's manifest.json")
-        line = fiducial_line(design, args.design_file, *args.fiducials)
+        line = fiducial_line(design, design_file, *args.fiducials)
     elif args.points:
         x0, y0, x1, y1 = args.points
         line = point_line(design, (x0, y0), (x1, y1))
@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     prof = reference_profile(
         design,
         line,
-        polarity=args.polarity,
+        polarity=args.polarity and Polarity(args.polarity),
         step_mm=args.step_um * 1e-3,
         tip_radius_um=args.tip_radius_um,
     )

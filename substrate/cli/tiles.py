@@ -26,7 +26,15 @@ from ..pipeline.tile_jobs import (
     write_index,
 )
 from ..pipeline.tiles import plan_tiles
-from .common import EXIT_OK, add_design_args, design_from_args, progress, size_arg
+from .common import (
+    EXIT_OK,
+    POLARITY_CHOICES,
+    add_design_args,
+    design_from_args,
+    polarities_arg,
+    progress,
+    size_arg,
+)
 
 
 def register(sub: Any) -> None:
@@ -43,7 +51,7 @@ def register(sub: Any) -> None:
                    help="write the tile index and jobs.txt, build no tile")
     p.add_argument("--only", type=int, metavar="K",
                    help="build tile K only (tile ids count from 0, as the lines of jobs.txt)")
-    p.add_argument("--polarity", choices=("master", "substrate", "both"), default="both")
+    p.add_argument("--polarity", choices=POLARITY_CHOICES, default="both")
     p.add_argument("--formats", default=",".join(WRITERS),
                    help=f"comma list of {', '.join(WRITERS)}")
     p.add_argument("--stl-tolerance-um", type=float, default=1.0, metavar="UM",
@@ -55,7 +63,7 @@ def register(sub: Any) -> None:
 
 
 def job_from_args(args: argparse.Namespace) -> TileJob:
-    pols = ("master", "substrate") if args.polarity == "both" else (args.polarity,)
+    pols = polarities_arg(args.polarity)
     o = BuildOptions(polarities=pols,
                      formats=frozenset(f for f in args.formats.split(",") if f.strip()),
                      stl_tolerance_mm=args.stl_tolerance_um * 1e-3)  # validates the fields

@@ -22,6 +22,7 @@ import numpy as np
 from registration.fiducials import Circle, Stadium, outline, place_fiducials
 
 from ..model.outline import Arc, Line, Outline, mirrored_pieces, scaled_pieces
+from ..model.polarity import Polarity
 
 __all__ = ["Line", "Arc", "Feature", "circle_loop", "polygon_loop", "slot_loop", "mirrored",
            "features_for", "scaled", "made_at"]
@@ -34,10 +35,10 @@ class Feature:
     kind: str  # "mark" or "hole"
     height_mm: float = 0.0  # marks only
 
-    def z1(self, t: float, polarity: str) -> float:
+    def z1(self, t: float, polarity: Polarity) -> float:
         if self.kind == "hole":
             return 0.0
-        return t + self.height_mm if polarity == "master" else t - self.height_mm
+        return t + self.height_mm if polarity == Polarity.MASTER else t - self.height_mm
 
     def polyline(self, tol_mm: float) -> np.ndarray:
         """(M, 2) outline vertices, counter-clockwise, chord sagitta <= tol_mm on arcs."""

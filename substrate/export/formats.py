@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ..model.design import Design
+from ..model.polarity import Polarity
 
 __all__ = ["CadFormat"]
 
@@ -52,13 +53,13 @@ class CadFormat:
     #: the size cap of one file (bytes) unless ``--allow-large``; the help text names it
     max_bytes: float | None = None
 
-    def role(self, polarity: str) -> str:
+    def role(self, polarity: Polarity) -> str:
         return f"{polarity}_{self.name}"
 
-    def file_name(self, stem: str, polarity: str) -> str:
+    def file_name(self, stem: str, polarity: Polarity) -> str:
         return f"{stem}_{polarity}.{self.name}"
 
-    def write_for(self, design: Design, path: Path, polarity: str, features: list,
+    def write_for(self, design: Design, path: Path, polarity: Polarity, features: list,
                   options: Any) -> tuple[Path, dict[str, Any]]:
         """Write one polarity's file as the build's ``options`` ask."""
         return self.write(design, path, polarity=polarity, features=features,

@@ -31,7 +31,7 @@ from __future__ import annotations
 import logging
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -45,8 +45,8 @@ log = logging.getLogger(__name__)
 
 __all__ = ["write_grayscale_gds", "level_radii", "level_step", "lattice_arrays",
            "layer_map_text", "LEVEL_LAYER", "OUTLINE_LAYER", "DEFAULT_LEVELS", "LEVEL_MAPS",
-           "check_levels", "levels_for", "check_levels_tolerance", "MAX_LEVELS", "MAX_POINTS",
-           "record_lengths"]
+           "LevelMap", "check_levels", "levels_for", "check_levels_tolerance", "MAX_LEVELS",
+           "MAX_POINTS", "record_lengths"]
 
 LEVEL_LAYER = 100
 OUTLINE_LAYER = 1
@@ -57,7 +57,9 @@ MAX_LEVELS = 255
 #: vertices per boundary: 4,094 and the closing point are 4,095 XY pairs, a 32,764-byte XY
 #: record, under the 32 kB (signed 16-bit) record length every reader takes
 MAX_POINTS = 4094
-LEVEL_MAPS = ("datatype", "layer")
+#: a level is a datatype of layer LEVEL_LAYER, or a layer of its own (``--gds-level-map``)
+LevelMap = Literal["datatype", "layer"]
+LEVEL_MAPS: tuple[LevelMap, ...] = get_args(LevelMap)
 #: contour polygons are inscribed in their circles within this (um)
 CIRCLE_TOL_UM = 0.005
 #: an AREF's step vectors must lie on the 1 nm grid (readers split them otherwise); arrays
@@ -67,7 +69,7 @@ _UNIT_M, _PRECISION_M = 1e-6, 1e-9
 _FIXED_DATE = (2000, 1, 1)
 
 
-def check_levels(levels: Any, level_map: str = "datatype") -> int | None:
+def check_levels(levels: Any, level_map: LevelMap = "datatype") -> int | None:
     """The level count (None: chosen from the tolerance), or :class:`OptionError` naming the
     value and the rule."""
     if levels is None:
@@ -151,11 +153,11 @@ def level_radii(design: Design, levels: int) -> np.ndarray:
     return np.where(z <= cap.sag_mm, np.sqrt(np.clip(r2, 0.0, None)), 0.0)
 
 
-def _spec(k: int, level_map: str) -> tuple[int, int]:
+def _spec(k: int, level_map: LevelMap) -> tuple[int, int]:
     return (LEVEL_LAYER, k) if level_map == "datatype" else (LEVEL_LAYER + k, 0)
 
 
-def layer_map_text(design: Design, levels: int, level_map: str, polarity: str,
+def layer_map_text(design: Design, levels: int, level_map: LevelMap, polarity: Polarity,
                    gds_name: str) -> str:
     """KLayout-style layer map (``layer/datatype : name``) with the units and the tone."""
     step_um = level_step(design, levels) * 1e3
@@ -231,7 +233,7 @@ def on_grid(arrays) -> list[tuple[tuple[float, float], int, int, tuple[float, fl
     return out
 
 
-def _cap_cell(lib, radii_um: np.ndarray, level_map: str):
+def _cap_cell(lib, radii_um: np.ndarray, level_map: LevelMap):
     import gdstk
 
     cell = lib.new_cell("CAP")
@@ -246,18 +248,18 @@ def _cap_cell(lib, radii_um: np.ndarray, level_map: str):
     return cell
 
 
-def _marks_cell(lib, design: Design, polarity: str, levels: int, level_map: str,
+def _marks_cell(lib, design: Design, polarity: Polarity, levels: int, level_map: LevelMap,
                 features: list[Feature] | None):
     import gdstk
 
     cell = lib.new_cell("MARKS")
     w, h = design.size_mm  # type: ignore[misc]
     outline = design.plate_outline
-    if polarity == "master":
+    if polarity == Polarity.MASTER:
         outline = outline.mirrored_x(w)
     cell.add(gdstk.Polygon(outline.polyline(CIRCLE_TOL_UM * 1e-3) * 1e3, layer=OUTLINE_LAYER))
     feats = features_for(design) if features is None else features
-    if polarity == "master":
+    if polarity == Polarity.MASTER:
         feats = [mirrored(f, w) for f in feats]
     marks = [f for f in feats if f.kind == "mark"]
     k = min(levels, max(1, round(design.fiducial_height_mm / level_step(design, levels))))
@@ -267,8 +269,8 @@ def _marks_cell(lib, design: Design, polarity: str, levels: int, level_map: str,
     return cell, len(marks), k
 
 
-def write_grayscale_gds(design: Design, path: str | Path, *, polarity: str = "master",
-                        levels: int | None = DEFAULT_LEVELS, level_map: str = "datatype",
+def write_grayscale_gds(design: Design, path: str | Path, *, polarity: Polarity = Polarity.MASTER,
+                        levels: int | None = DEFAULT_LEVELS, level_map: LevelMap = "datatype",
                         features: list[Feature] | None = None) -> tuple[Path, dict[str, Any]]:
     """Write the grayscale GDSII (see the module doc); returns the path and its meta.
 
@@ -280,7 +282,7 @@ def write_grayscale_gds(design: Design, path: str | Path, *, polarity: str = "ma
     check_levels(levels, level_map)
     need = levels_for(design)  # the build refuses fewer (check_levels_tolerance); a caller may not
     levels = need if levels is None else levels
-    pol = Polarity.parse(polarity).value
+    pol = Polarity.parse(polarity)
     path = Path(path)
     lib = gdstk.Library("SUBSTRATE_LEVELS", unit=_UNIT_M, precision=_PRECISION_M)
     radii = level_radii(design, levels) * 1e3
@@ -288,7 +290,7 @@ def write_grayscale_gds(design: Design, path: str | Path, *, polarity: str = "ma
     marks, n_marks, mark_level = _marks_cell(lib, design, pol, levels, level_map, features)
     top = lib.new_cell("TOP")
     lat = design.lattice
-    c = (lat.mirrored_x(design.size_mm[0]) if pol == "master" else lat).centers
+    c = (lat.mirrored_x(design.size_mm[0]) if pol == Polarity.MASTER else lat).centers
     arrays = on_grid(lattice_arrays(c, design.pitch_mm, design.lattice_angle_deg))
     for origin, cols, rows, spacing in arrays:
         if cols == rows == 1:
@@ -324,7 +326,7 @@ def write_grayscale_gds(design: Design, path: str | Path, *, polarity: str = "ma
         "tone": (f"level k = k x {step_um:.6g} um "
                  f"{'above' if Polarity.parse(pol).sign > 0 else 'below'} the land; level 0 "
                  "(the land) not drawn"),
-        "frame": ("master file frame: mirrored, x = plate width - x_part" if pol == "master"
+        "frame": ("master file frame: mirrored, x = plate width - x_part" if pol == Polarity.MASTER
                   else "part coordinates (substrate face up)"),
     }
     log.info("grayscale GDS %s: %d levels, %d arrays", path.name, levels, len(arrays))

@@ -29,6 +29,7 @@ import numpy as np
 
 from ..io import atomic_open
 from ..model.design import Design
+from ..model.polarity import Polarity
 from ..model.surface import file_height
 from .sampling import DEFAULT_PIXEL_UM, PixelGrid, checked_pixel_mm, frame_of, region_grid
 
@@ -38,7 +39,7 @@ __all__ = ["DERIVATIVE_STEP_MM", "write_zemax_grid_sag", "write_sag_xyz"]
 DERIVATIVE_STEP_MM = 1e-4
 
 
-def _region(design: Design, pixel_um: float, side_mm: float | None, polarity: str):
+def _region(design: Design, pixel_um: float, side_mm: float | None, polarity: Polarity):
     """The sag-table grid, its samples (rows top first) and its manifest meta.
 
     Returns ``grid, xx, yy, z, x, y, meta``: ``xx, yy`` relative to the axis (mm), ``z``
@@ -55,7 +56,7 @@ def _region(design: Design, pixel_um: float, side_mm: float | None, polarity: st
     return grid, xx, yy, z, x, y, meta
 
 
-def _region_meta(design: Design, grid: PixelGrid, centre: np.ndarray, polarity: str) -> dict:
+def _region_meta(design: Design, grid: PixelGrid, centre: np.ndarray, polarity: Polarity) -> dict:
     return {
         "points_x": grid.nx,
         "points_y": grid.ny,
@@ -80,7 +81,7 @@ def write_zemax_grid_sag(
     path: str | Path,
     *,
     pixel_um: float = DEFAULT_PIXEL_UM,
-    polarity: str = "master",
+    polarity: Polarity = Polarity.MASTER,
     side_mm: float | None = None,
 ) -> tuple[Path, dict[str, Any]]:
     """Write a Zemax OpticStudio grid-sag ``.dat`` file of a region (see the module doc)."""
@@ -116,7 +117,7 @@ def write_sag_xyz(
     path: str | Path,
     *,
     pixel_um: float = DEFAULT_PIXEL_UM,
-    polarity: str = "master",
+    polarity: Polarity = Polarity.MASTER,
     side_mm: float | None = None,
 ) -> tuple[Path, dict[str, Any]]:
     """Write an x-y-z sag table in micrometres over a region (see the module doc)."""

@@ -80,11 +80,11 @@ _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _TEXT_PREFIX = "substrate:"
 
 
-def relief_features(design: Design, polarity: str,
+def relief_features(design: Design, polarity: Polarity,
                     features: list[Feature] | None = None) -> list[tuple[np.ndarray, float]]:
     """(outline in the file frame, top z in mm) of every mark and vernier bar; pins left out."""
     feats = features_for(design) if features is None else features
-    if polarity == "master":
+    if polarity == Polarity.MASTER:
         feats = [mirrored(f, design.size_mm[0]) for f in feats]
     t = design.base_thickness_mm
     return [(f.polyline(1e-4), f.z1(t, polarity)) for f in feats if f.kind == "mark"]
@@ -104,7 +104,7 @@ def paint_relief(z: np.ndarray, xs: np.ndarray, ys: np.ndarray,
     return z
 
 
-def _height_rows(design: Design, grid: PixelGrid, polarity: str,
+def _height_rows(design: Design, grid: PixelGrid, polarity: Polarity,
                  relief: list[tuple[np.ndarray, float]] | None = None
                  ) -> Iterator[tuple[np.ndarray, np.ndarray | None]]:
     """Heights (mm) of the grid, a block of whole rows at a time, top row first, and which
@@ -118,7 +118,7 @@ def _height_rows(design: Design, grid: PixelGrid, polarity: str,
                                                                             polarity)
 
 
-def height_scale(design: Design, polarity: str) -> tuple[float, float]:
+def height_scale(design: Design, polarity: Polarity) -> tuple[float, float]:
     """(z at level 0, mm per level): level 0 is the lowest height, 65535 the highest. The
     range spans the sag, or the marks' height where that is larger."""
     span = design.cap.sag_mm
@@ -143,7 +143,7 @@ def _png_rows_filtered(levels: np.ndarray, prev: np.ndarray | None) -> tuple[byt
     return lines.tobytes(), raw[-1]
 
 
-def _png_meta(grid: PixelGrid, polarity: str, z0: float, dz: float) -> dict[str, Any]:
+def _png_meta(grid: PixelGrid, polarity: Polarity, z0: float, dz: float) -> dict[str, Any]:
     """The height map's manifest entry (also written into its ``tEXt`` chunks)."""
     return {
         "width_px": grid.nx,
@@ -163,7 +163,7 @@ def _png_meta(grid: PixelGrid, polarity: str, z0: float, dz: float) -> dict[str,
     }
 
 
-def _png_text(design: Design, grid: PixelGrid, polarity: str, z0: float, dz: float,
+def _png_text(design: Design, grid: PixelGrid, polarity: Polarity, z0: float, dz: float,
               meta: dict[str, Any]) -> dict[str, str]:
     """The ``tEXt`` chunks: title, software, description and every meta entry."""
     return {
@@ -183,7 +183,7 @@ def write_heightmap_png(
     path: str | Path,
     *,
     pixel_um: float = DEFAULT_PIXEL_UM,
-    polarity: str = "master",
+    polarity: Polarity = Polarity.MASTER,
     features: list[Feature] | None = None,
 ) -> tuple[Path, dict[str, Any]]:
     """Write the plate height map as a 16-bit grayscale PNG; returns the path and its meta.
@@ -245,7 +245,7 @@ def write_heightmap_png(
 
 
 def write_plate_mask_png(design: Design, path: str | Path, *, pixel_um: float,
-                         polarity: str = "master") -> tuple[Path, dict[str, Any]]:
+                         polarity: Polarity = Polarity.MASTER) -> tuple[Path, dict[str, Any]]:
     """The plate mask of the height map: an 8-bit grey PNG on the same grid, 255 where the
     pixel centre lies on the plate (inside its outline), 0 where it does not."""
     path = Path(path)

@@ -30,6 +30,7 @@ from ..model.polarity import Polarity
 from .features import Feature
 from .step import step_text_blocks
 from .stl import stl_records
+from .stl_vertices import Placement
 
 if TYPE_CHECKING:  # pragma: no cover - names for the annotations only
     import cadquery
@@ -38,7 +39,7 @@ if TYPE_CHECKING:  # pragma: no cover - names for the annotations only
 __all__ = ["to_cadquery", "to_trimesh"]
 
 
-def to_cadquery(design: Design, *, polarity: str | None = None,
+def to_cadquery(design: Design, *, polarity: Polarity | None = None,
                 features: list[Feature] | None = None) -> cadquery.Workplane:
     """A CadQuery ``Workplane`` holding the part as one valid closed solid (mm).
 
@@ -54,7 +55,7 @@ def to_cadquery(design: Design, *, polarity: str | None = None,
     from OCP.IFSelect import IFSelect_RetDone
     from OCP.STEPControl import STEPControl_Reader
 
-    pol = Polarity.parse(polarity or design.polarity).value
+    pol = Polarity.parse(polarity or design.polarity)
     text = "".join(step_text_blocks(design, pol, features=features)).encode("ascii")
     reader = STEPControl_Reader()
     if reader.ReadStream(f"{design.name}_{pol}.step", io.BytesIO(text)) != IFSelect_RetDone:
@@ -66,9 +67,9 @@ def to_cadquery(design: Design, *, polarity: str | None = None,
     return cq.Workplane("XY").add(solids[0])
 
 
-def to_trimesh(design: Design, *, polarity: str | None = None, tolerance_mm: float = 1e-3,
+def to_trimesh(design: Design, *, polarity: Polarity | None = None, tolerance_mm: float = 1e-3,
                features: list[Feature] | None = None,
-               vertices: str = "inscribed") -> trimesh.Trimesh:
+               vertices: Placement = "inscribed") -> trimesh.Trimesh:
     """A watertight ``trimesh.Trimesh`` of the part (mm): the STL writer's mesh, no file.
 
     ``tolerance_mm`` is the chordal tolerance the STL writer guarantees (default 1 um, as
@@ -78,7 +79,7 @@ def to_trimesh(design: Design, *, polarity: str | None = None, tolerance_mm: flo
     """
     import trimesh
 
-    pol = Polarity.parse(polarity or design.polarity).value
+    pol = Polarity.parse(polarity or design.polarity)
     records, bound = stl_records(design, polarity=pol, tolerance_mm=tolerance_mm,
                                  features=features, vertices=vertices)
     unique, index = _merge_equal(records["v"].reshape(-1, 3))

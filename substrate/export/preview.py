@@ -34,6 +34,7 @@ import numpy as np
 from ..errors import ExportError
 from ..io import atomic_write_bytes
 from ..model.design import Design
+from ..model.polarity import Polarity
 from ..model.surface import file_height
 from ..version import __version__
 from .heightmap import paint_relief, relief_features
@@ -100,7 +101,7 @@ def _check_window() -> None:
         raise ExportError(f"{_NO_GL}; VTK chose an X window and there is no DISPLAY")
 
 
-def _surface_grid(pv, design: Design, x0, x1, y0, y1, n_long: int, polarity: str, z_bottom):
+def _surface_grid(pv, design: Design, x0, x1, y0, y1, n_long: int, polarity: Polarity, z_bottom):
     """The top surface over a rectangle (about n_long samples on its longer side), with the
     fiducial relief, and the block's four sides down to z_bottom, as StructuredGrids."""
     w, h = x1 - x0, y1 - y0
@@ -122,7 +123,7 @@ def _surface_grid(pv, design: Design, x0, x1, y0, y1, n_long: int, polarity: str
     return top, sides
 
 
-def _clipped_to_plate(pv, design: Design, top, on: np.ndarray, axes, polarity: str,
+def _clipped_to_plate(pv, design: Design, top, on: np.ndarray, axes, polarity: Polarity,
                       z_bottom: float):
     """A plate that is not a rectangle: the top without the cells off the plate, and the
     plate's side wall along its outline (round, flat, notch), the outline drawn dark."""
@@ -133,7 +134,7 @@ def _clipped_to_plate(pv, design: Design, top, on: np.ndarray, axes, polarity: s
     top.point_data["on_plate"] = on[i, j].astype(float)
     top = top.threshold(0.5, scalars="on_plate", all_scalars=True)
     o = design.plate_outline
-    if polarity == "master":
+    if polarity == Polarity.MASTER:
         o = o.mirrored_x(design.size_mm[0])  # type: ignore[index]
     ring = o.polyline(max(xs[1] - xs[0], 1e-3) / 4)
     ring = np.vstack([ring, ring[:1]])
@@ -296,10 +297,10 @@ def sheet_samples(design: Design) -> int:
     return int(min(hi, max(lo, round(n))))
 
 
-def _caption(design: Design, polarity: str, what: str) -> list[str]:
+def _caption(design: Design, polarity: Polarity, what: str) -> list[str]:
     cap = design.cap
     shape = (f"convex caps standing {cap.sag_mm * 1e3:.1f} um (master: mirrored, x = W - x, "
-             "as in its files)" if polarity == "master" else
+             "as in its files)" if polarity == Polarity.MASTER else
              f"concave dimples {cap.sag_mm * 1e3:.1f} um deep (substrate face up, part "
              "coordinates)")
     return [f"{design.name}: {what}, {polarity}",
@@ -310,7 +311,7 @@ def _caption(design: Design, polarity: str, what: str) -> list[str]:
             "a rendering for orientation, not for manufacture; red rings: fiducials"]
 
 
-def _fiducial_points(design: Design, polarity: str, box) -> list[tuple[str, np.ndarray]]:
+def _fiducial_points(design: Design, polarity: Polarity, box) -> list[tuple[str, np.ndarray]]:
     """(id, world point) of the marks and verniers inside ``box`` (x0, x1, y0, y1), in the
     polarity's file frame."""
     from registration.fiducials import place_fiducials
@@ -321,14 +322,14 @@ def _fiducial_points(design: Design, polarity: str, box) -> list[tuple[str, np.n
     for f in place_fiducials(design):
         if f.through:
             continue
-        x = w - f.x_mm if polarity == "master" else f.x_mm
+        x = w - f.x_mm if polarity == Polarity.MASTER else f.x_mm
         if box[0] <= x <= box[1] and box[2] <= f.y_mm <= box[3]:
             out.append((f.id, np.array([x, f.y_mm, t])))
     return out
 
 
 def render_view(design: Design, box: tuple[float, float, float, float], n_long: int,
-                polarity: str, z_bottom: float, camera: tuple, path: Path,
+                polarity: Polarity, z_bottom: float, camera: tuple, path: Path,
                 extra_points: np.ndarray | None = None):
     """Render the surface over ``box`` (x0, x1, y0, y1) in the polarity's file frame;
     returns the image, the labels (id, column, row) of the fiducials inside the box, the
@@ -345,19 +346,19 @@ def render_view(design: Design, box: tuple[float, float, float, float], n_long: 
     return img, labels, uv[len(fids):], ppm
 
 
-def render_sheet(design: Design, path: str | Path, *, polarity: str = "master") -> Path:
+def render_sheet(design: Design, path: str | Path, *, polarity: Polarity = Polarity.MASTER) -> Path:
     """The whole plate, seen obliquely from the front (-y) side."""
     return render_sheet_meta(design, path, polarity=polarity)[0]
 
 
-def render_sheet_meta(design: Design, path: str | Path, *, polarity: str = "master"
+def render_sheet_meta(design: Design, path: str | Path, *, polarity: Polarity = Polarity.MASTER
                       ) -> tuple[Path, dict[str, Any]]:
     """:func:`render_sheet`, and the picture's facts for the manifest."""
     with _interrupt_after():
         return _sheet(design, Path(path), polarity)
 
 
-def _sheet(design: Design, path: Path, polarity: str) -> tuple[Path, dict[str, Any]]:
+def _sheet(design: Design, path: Path, polarity: Polarity) -> tuple[Path, dict[str, Any]]:
     w, h = design.size_mm  # type: ignore[misc]
     t = design.base_thickness_mm
     cam = _camera((w / 2, h / 2, t / 2), max(w, h), 48.0, 0.0, 1.55)
@@ -372,19 +373,20 @@ def closeup_side_mm(design: Design) -> float:
     return _nice(CLOSEUP_PITCHES * design.pitch_mm)
 
 
-def render_closeup(design: Design, path: str | Path, *, polarity: str = "master") -> Path:
+def render_closeup(design: Design, path: str | Path, *,
+                   polarity: Polarity = Polarity.MASTER) -> Path:
     """A few cells around the dimple nearest the plate centre, on a cut-out of the plate."""
     return render_closeup_meta(design, path, polarity=polarity)[0]
 
 
-def render_closeup_meta(design: Design, path: str | Path, *, polarity: str = "master"
+def render_closeup_meta(design: Design, path: str | Path, *, polarity: Polarity = Polarity.MASTER
                         ) -> tuple[Path, dict[str, Any]]:
     """:func:`render_closeup`, and the picture's facts for the manifest."""
     with _interrupt_after():
         return _closeup(design, Path(path), polarity)
 
 
-def _closeup(design: Design, path: Path, polarity: str) -> tuple[Path, dict[str, Any]]:
+def _closeup(design: Design, path: Path, polarity: Polarity) -> tuple[Path, dict[str, Any]]:
     cx, cy = region_centre(design, polarity)
     half = closeup_side_mm(design) / 2
     t = design.base_thickness_mm

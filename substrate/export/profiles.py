@@ -312,7 +312,7 @@ class ReferenceProfile:
 
     design: Design
     line: ProfileLine
-    polarity: str
+    polarity: Polarity
     step_mm: float
     x_mm: np.ndarray
     z_um: np.ndarray
@@ -323,9 +323,8 @@ class ReferenceProfile:
 
     def header_lines(self) -> list[str]:
         d, cap, ln = self.design, self.design.cap, self.line
-        side = (
-            "caps stand on the land" if self.polarity == "master" else "dimples cut into the land"
-        )
+        side = ("caps stand on the land" if self.polarity == Polarity.MASTER
+                else "dimples cut into the land")
         out = [
             "substrate reference cross-section "
             "(heights relative to the land, from the analytic surface)",
@@ -377,12 +376,12 @@ def reference_profile(
     design: Design,
     line: ProfileLine,
     *,
-    polarity: str | None = None,
+    polarity: Polarity | None = None,
     step_mm: float = DEFAULT_STEP_MM,
     tip_radius_um: float | None = None,
 ) -> ReferenceProfile:
     """Sample the design's surface along ``line`` every ``step_mm`` (heights in um, land = 0)."""
-    pol = Polarity.parse(polarity or design.polarity).value
+    pol = Polarity.parse(polarity or design.polarity)
     if not (math.isfinite(step_mm) and MIN_STEP_MM <= step_mm <= MAX_STEP_MM):
         raise OptionError(f"step={step_mm * 1e3:g} um must be in {MIN_STEP_MM * 1e3:g} .. "
                           f"{MAX_STEP_MM * 1e3:g} um")

@@ -27,6 +27,7 @@ import numpy as np
 from ..errors import OptionError
 from ..model.design import Design
 from ..model.outline import grid_inside
+from ..model.polarity import Polarity
 from ..model.surface import to_part_frame
 
 __all__ = [
@@ -90,7 +91,7 @@ def plate_grid(design: Design, pixel_mm: float) -> PixelGrid:
     return PixelGrid(pixel_mm, nx, ny, pixel_mm / 2, h - pixel_mm / 2)
 
 
-def plate_mask(design: Design, xs: np.ndarray, ys: np.ndarray, polarity: str
+def plate_mask(design: Design, xs: np.ndarray, ys: np.ndarray, polarity: Polarity
                ) -> np.ndarray | None:
     """Which points of the grid ``xs`` x ``ys`` (file frame of ``polarity``) lie on the
     plate (:func:`substrate.model.outline.grid_inside`); None for a rectangular plate (every
@@ -98,7 +99,7 @@ def plate_mask(design: Design, xs: np.ndarray, ys: np.ndarray, polarity: str
     o = design.plate_outline
     if o.is_axis_rectangle:
         return None
-    if polarity == "master":
+    if polarity == Polarity.MASTER:
         o = o.mirrored_x(design.size_mm[0])  # type: ignore[index]
     return grid_inside(o.polyline(OUTLINE_TOL_MM), np.asarray(xs, float),
                        np.asarray(ys, float))
@@ -111,7 +112,7 @@ def _inner_sites(design: Design) -> np.ndarray:
     return full if len(full) else np.arange(len(lat))
 
 
-def region_centre(design: Design, polarity: str = "substrate") -> tuple[float, float]:
+def region_centre(design: Design, polarity: Polarity = Polarity.SUBSTRATE) -> tuple[float, float]:
     """The dimple nearest the plate centre that has all six neighbours (the sag tables'
     axis; on a clipped field the region then samples the array, not an edge or a keep-out),
     in the polarity's file frame (mm)."""
@@ -125,15 +126,15 @@ def region_centre(design: Design, polarity: str = "substrate") -> tuple[float, f
     return (float(x), float(y))
 
 
-def frame_of(polarity: str) -> str:
+def frame_of(polarity: Polarity) -> str:
     """How a polarity's files place the part (for the manifest entries)."""
-    if polarity == "master":
+    if polarity == Polarity.MASTER:
         return "master file frame: mirrored, x = plate width - x_part (a cast mirrors)"
     return "part coordinates (substrate face up)"
 
 
 def region_grid(design: Design, pixel_mm: float, side_mm: float | None = None,
-                polarity: str = "substrate") -> PixelGrid:
+                polarity: Polarity = Polarity.SUBSTRATE) -> PixelGrid:
     """An odd square grid centred on :func:`region_centre` (the middle point is on the axis)."""
     side = SAG_REGION_PITCHES * design.pitch_mm if side_mm is None else side_mm
     half = max(ZEMAX_MIN_POINTS // 2, int(math.floor(side / 2 / pixel_mm + 1e-9)))

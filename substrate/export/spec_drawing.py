@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..model.design import Design
+from ..model.polarity import Polarity
 from ..model.surface import surface_height
 from . import spec_outline
 from .spec_layout import MIN_PT, PAGE_PT, reside, spread, width_pt
@@ -513,7 +514,7 @@ def section_view(fig, box: tuple[float, float, float, float], design: Design,
     centre = c[k] if len(c) else np.array([w / 2, h / 2])
     u = np.linspace(-1.55 * p, 1.55 * p, 1601)
     pts = centre[None, :] + u[:, None] * design.lattice.directions()[0][None, :]
-    z = surface_height(design, pts[:, 0], pts[:, 1], "master") - t
+    z = surface_height(design, pts[:, 0], pts[:, 1], Polarity.MASTER) - t
     zc = sag - r_s
     below = zc - 0.15 * r_s
     ax = add_axes_pt(fig, *box)

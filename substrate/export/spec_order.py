@@ -23,6 +23,7 @@ from registration.fiducials import (
 )
 
 from ..model.design import Design
+from ..model.polarity import Polarity
 from ..model.route import default_part_number, route_of
 from ..optics import lighting_polar_rad
 from . import spec_outline, spec_route
@@ -273,7 +274,7 @@ def _governing(design: Design, artifacts: dict[str, dict[str, Any]]) -> str:
 def _acceptance(design: Design, artifacts: dict[str, dict[str, Any]],
                 der: dict[str, Any]) -> dict[str, Any]:
     o = design.order
-    pol = "master" if o.deliverable == "master" else "substrate"
+    pol = Polarity.MASTER if o.deliverable == "master" else Polarity.SUBSTRATE
     refs = [a["path"] for ln in o.inspect_lines for r, a in sorted(artifacts.items())
             if r.startswith(f"profile_reference_{ln}") and a.get("polarity") == pol]
     return {

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..io import atomic_write_bytes, atomic_write_text
 from ..model.design import Design
+from ..model.polarity import POLARITIES, Polarity
 from ..model.route import CONVEX, route_of
 from ..optics import tolerance_in_degrees
 from ..version import __version__
@@ -52,10 +53,11 @@ MIRRORED = "mirrored: x_file = W - x_part (a moulding turns the part over)"
 
 #: how the two polarities relate to the replication chain (a mould reverses the surface)
 REPLICATION = (
-    ("master", "positive", "master", "convex caps standing the sag above the plate top"),
-    ("first replica", "negative", "substrate",
+    ("master", "positive", Polarity.MASTER, "convex caps standing the sag above the plate top"),
+    ("first replica", "negative", Polarity.SUBSTRATE,
      "concave dimples the sag deep: moulded from the master"),
-    ("second replica", "positive", "master", "convex caps again: moulded from a first replica"),
+    ("second replica", "positive", Polarity.MASTER,
+     "convex caps again: moulded from a first replica"),
 )
 #: manifest roles of the height maps and sag tables (their meta goes on the sheet)
 _HEIGHT_MAP_ROLES = ("heightmap_png", "heightmap_mask_png", "heightmap_tiff", "zemax_grid_sag",
@@ -287,14 +289,14 @@ def _files_by_polarity(artifacts: dict[str, dict[str, Any]]) -> dict[str, list[s
     by_pol: dict[str, list[str]] = {}
     for role, a in artifacts.items():
         pol = a.get("polarity") or next(
-            (p for p in ("master", "substrate") if role.startswith(p)), None)
+            (p for p in POLARITIES if role.startswith(p)), None)
         if pol:
             by_pol.setdefault(pol, []).append(a["path"])
     return by_pol
 
 
 def _replication(design: Design, artifacts: dict[str, dict[str, Any]],
-                 polarities: tuple[str, ...]) -> list[dict[str, Any]]:
+                 polarities: tuple[Polarity, ...]) -> list[dict[str, Any]]:
     """Each generation of the replication chain with the files of its model polarity: the
     order's route (``route_of``) when ``[order] origination`` is set, else the legacy chain
     from a convex master (:data:`REPLICATION`)."""
@@ -335,10 +337,9 @@ def _frame_of(role: str, a: dict[str, Any]) -> str:
     """The frame a file is drawn in, in a few words."""
     if role.startswith("mask") or role.startswith("part_mask"):
         return "artwork mirrored (toner side down)" if a.get("mirrored") else ""
-    pol = a.get("polarity") or next((p for p in ("master", "substrate")
-                                     if role.startswith(p)), None)
+    pol = a.get("polarity") or next((p for p in POLARITIES if role.startswith(p)), None)
     frame = str(a.get("frame", ""))
-    if "mirrored" in frame or (pol == "master" and not frame):
+    if "mirrored" in frame or (pol == Polarity.MASTER and not frame):
         return MIRRORED
     return ""
 
@@ -391,7 +392,7 @@ def spec_data(
     artifacts: dict[str, dict[str, Any]] | None = None,
     *,
     fiducials: list[dict[str, Any]] | None = None,
-    polarities: tuple[str, ...] = ("master", "substrate"),
+    polarities: tuple[Polarity, ...] = POLARITIES,
 ) -> dict[str, Any]:
     """Every number of the spec sheet, JSON-ready; the PDF draws exactly these."""
     artifacts = artifacts or {}

@@ -93,7 +93,7 @@ def _feature_wall_surface(W: Part21Writer, pc, p_start: int, z0: float, ax: _Axe
     return W.add(f"CYLINDRICAL_SURFACE('',#{pl},{real([pc.r])[0]})")
 
 
-def _feature_entities(W: Part21Writer, f: Feature, t: float, polarity: str, ax: _Axes
+def _feature_entities(W: Part21Writer, f: Feature, t: float, polarity: Polarity, ax: _Axes
                       ) -> tuple[int, int | None, list[int]]:
     """Entities of one extrusion feature; returns (border loop, bottom loop or None, faces)."""
     z1 = f.z1(t, polarity)
@@ -119,19 +119,19 @@ def axes_and_top_plane(W: Part21Writer, t: float) -> tuple[_Axes, int]:
     return ax, W.add(f"PLANE('',#{top_ax})")
 
 
-def _cap_surfaces(W: Part21Writer, design: Design, topo: Topology, polarity: str, ax: _Axes
+def _cap_surfaces(W: Part21Writer, design: Design, topo: Topology, polarity: Polarity, ax: _Axes
                   ) -> tuple[np.ndarray, np.ndarray]:
     """Per dimple: its SPHERICAL_SURFACE and its rim CIRCLE."""
     cap = design.cap
     t = design.base_thickness_mm
-    sign = 1.0 if polarity == "master" else -1.0
+    sign = 1.0 if polarity == Polarity.MASTER else -1.0
     c = topo.centers
     zc = t + sign * (cap.sag_mm - cap.radius_mm)  # sphere centre below (master) / above
     sph_c = W.points(_column(c, zc))
     rim_c = W.points(_column(c, t))
     # sphere axis horizontal, seam meridian pointing away from the cap: the cap face then
     # holds no pole and no seam, a plain patch of the (u, v) domain around the equator
-    seam = ax.mz if polarity == "master" else ax.z
+    seam = ax.mz if polarity == Polarity.MASTER else ax.z
     sph_ax = W.block([f"AXIS2_PLACEMENT_3D('',#{i},#{ax.x},#{seam})" for i in sph_c])
     rim_ax = W.block([f"AXIS2_PLACEMENT_3D('',#{i},#{ax.z},#{ax.x})" for i in rim_c])
     R = real([cap.radius_mm])[0]
@@ -181,7 +181,7 @@ def _faces_from_loops(W: Part21Writer, edge_ids: np.ndarray, edges: np.ndarray, 
                     for b, s in zip(bounds, surfs, strict=True)])
 
 
-def _lattice_faces(W: Part21Writer, design: Design, topo: Topology, polarity: str, ax: _Axes,
+def _lattice_faces(W: Part21Writer, design: Design, topo: Topology, polarity: Polarity, ax: _Axes,
                    top_plane: int) -> tuple[np.ndarray, np.ndarray]:
     """Rim vertices, caps and land triangles; returns (edge ids, faces)."""
     t = design.base_thickness_mm
@@ -192,7 +192,7 @@ def _lattice_faces(W: Part21Writer, design: Design, topo: Topology, polarity: st
     # the cap faces: the six arcs, counter-clockwise seen from above
     na = topo.n_arcs
     cap_faces = _faces_from_loops(W, edge_ids, np.arange(na), np.ones(na, bool), 6, sph,
-                                  ".T." if polarity == "master" else ".F.")
+                                  ".T." if polarity == Polarity.MASTER else ".F.")
     te, tf = topo.triangle_loops
     if len(te):
         tri_faces = _faces_from_loops(W, edge_ids, te, tf, te.shape[1], top_plane, ".T.")
@@ -228,7 +228,7 @@ def _prism(W: Part21Writer, pieces, z0: float, z1: float, ax: _Axes
 
 
 def plate_faces(W: Part21Writer, design: Design, topo: Topology, edge_ids: np.ndarray,
-                 feats: list[Feature], polarity: str, ax: _Axes, top_plane: int,
+                 feats: list[Feature], polarity: Polarity, ax: _Axes, top_plane: int,
                  outline: Outline) -> list[int]:
     """The border faces (the plate face and any islands in lattice holes, with the features),
     the bottom and the outline's walls (a plane per line, a cylinder per arc); returns the
@@ -263,11 +263,11 @@ def plate_faces(W: Part21Writer, design: Design, topo: Topology, edge_ids: np.nd
 
 
 # -- product structure and file ---------------------------------------------------------------
-def file_frame(design: Design, polarity: str) -> str:
+def file_frame(design: Design, polarity: Polarity) -> str:
     """The frame of a polarity's CAD file in words (ASCII, for file headers): the master's
     files are mirrored (x = W - x_part), because a cast mirrors; the substrate's are in part
     coordinates."""
-    if Polarity.parse(polarity).value == "master":
+    if Polarity.parse(polarity) is Polarity.MASTER:
         return (f"master file frame: MIRRORED, x = {design.size_mm[0]:.6g} - x_part (a cast "  # type: ignore[index]
                 "mirrors: the substrate cast on it, turned face up, is in part coordinates), "
                 "y = y_part, mm")
@@ -302,7 +302,7 @@ def _product(W: Part21Writer, name: str, solid: int, ax: _Axes, description: str
     W.add(f"PRODUCT_RELATED_PRODUCT_CATEGORY('part',$,(#{prod}))")
 
 
-def _header(design: Design, polarity: str, n: int) -> str:
+def _header(design: Design, polarity: Polarity, n: int) -> str:
     cap = design.cap
     desc = (f"{polarity} of {design.name}: {n} spherical caps d={design.dimple_diameter_mm:g} mm "
             f"R={cap.radius_mm:.6f} mm sag={cap.sag_mm * 1e3:.3f} um pitch={design.pitch_mm:g} mm")
@@ -315,10 +315,10 @@ def _header(design: Design, polarity: str, n: int) -> str:
     )
 
 
-def step_text_blocks(design: Design, polarity: str, features: list[Feature] | None = None):
+def step_text_blocks(design: Design, polarity: Polarity, features: list[Feature] | None = None):
     """Yield the text of the STEP file in pieces (header, data blocks, trailer)."""
-    polarity = Polarity.parse(polarity).value
-    mirror = polarity == "master"  # a cast mirrors: see substrate.model.surface.to_part_frame
+    polarity = Polarity.parse(polarity)
+    mirror = polarity.mirrored  # a cast mirrors: see substrate.model.surface.to_part_frame
     topo = topology(design, mirror=mirror)
     feats = features_for(design) if features is None else features
     outline = design.plate_outline
@@ -341,7 +341,7 @@ def step_text_blocks(design: Design, polarity: str, features: list[Feature] | No
     yield "ENDSEC;\nEND-ISO-10303-21;\n"
 
 
-def write_step(design: Design, path: str | Path, *, polarity: str | None = None,
+def write_step(design: Design, path: str | Path, *, polarity: Polarity | None = None,
                features: list[Feature] | None = None) -> tuple[Path, dict]:
     """Write the STEP of ``design`` (one closed solid, mm) atomically; returns the path and
     facts for the manifest.
@@ -350,7 +350,7 @@ def write_step(design: Design, path: str | Path, *, polarity: str | None = None,
     own. The master is written in its own frame, mirrored (x -> W - x): a cast mirrors, so
     the substrate cast from it, turned face up, is in part coordinates.
     """
-    pol = Polarity.parse(polarity or design.polarity).value
+    pol = Polarity.parse(polarity or design.polarity)
     path = Path(path)
     with atomic_open(path) as fh:
         for chunk in step_text_blocks(design, pol, features=features):

@@ -37,6 +37,7 @@ import numpy as np
 
 from ..io import atomic_open, atomic_write_text
 from ..model.design import Design
+from ..model.polarity import Polarity
 from ..version import __version__ as _version
 from .features import Feature, features_for, mirrored
 from .part21 import STAMP, Part21Writer, point, real, refs
@@ -78,7 +79,7 @@ def _plate_solid(W: Part21Writer, design: Design, feats: list[Feature], ax, top_
     no_caps = SimpleNamespace(border_loops=[],
                               border_regions=lambda pts: [(None, [], list(range(len(pts))))])
     outline = design.plate_outline.mirrored_x(design.size_mm[0])  # type: ignore[index]
-    faces = plate_faces(W, design, no_caps, np.zeros(0, np.int64), feats, "master", ax,
+    faces = plate_faces(W, design, no_caps, np.zeros(0, np.int64), feats, Polarity.MASTER, ax,
                          top_plane, outline)
     shell = W.add(f"CLOSED_SHELL('',{refs(faces)})")
     return W.add(f"MANIFOLD_SOLID_BREP('plate',#{shell})")
@@ -120,7 +121,7 @@ class _Context:
 
 def master_frame(design: Design) -> str:
     """The master's file frame in words, for file headers (ASCII, with the plate width)."""
-    return file_frame(design, "master")
+    return file_frame(design, Polarity.MASTER)
 
 
 CELL_FRAME = ("cell frame: rim centre at the origin, rim on z = 0, apex on +z, mm (a cap is "

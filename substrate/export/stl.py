@@ -32,7 +32,7 @@ from ..model.design import Design
 from ..model.polarity import Polarity
 from .features import Feature, features_for, mirrored
 from .formats import CadFormat
-from .stl_vertices import PLACED, PLACEMENTS, centre_vertices, deviation_stats
+from .stl_vertices import PLACED, PLACEMENTS, Placement, centre_vertices, deviation_stats
 from .topology import topology
 
 log = logging.getLogger(__name__)
@@ -52,7 +52,7 @@ class CapTemplate:
     faces: np.ndarray  # (F, 3) int, counter-clockwise seen from +z
     n_rim: int  # multiple of 6; rim vertex k * n_rim / 6 points to lattice neighbour k
     deviation_mm: float  # bound on the distance of the true cap from the mesh
-    placement: str = "inscribed"  # see substrate.export.stl_vertices
+    placement: Placement = "inscribed"  # see substrate.export.stl_vertices
     mean_deviation_mm: float = 0.0  # area-weighted signed deviation (+ outside the sphere)
     rms_deviation_mm: float = 0.0
 
@@ -107,7 +107,7 @@ def _placed(verts: np.ndarray, faces: np.ndarray, nr: int, R: float, a: float,
 
 @lru_cache(maxsize=16)
 def cap_template(radius_mm: float, half_angle_rad: float, tol_mm: float,
-                 angle0_rad: float = 0.0, placement: str = "inscribed") -> CapTemplate:
+                 angle0_rad: float = 0.0, placement: Placement = "inscribed") -> CapTemplate:
     """The coarsest ring triangulation of the cap whose deviation bound is <= ``tol_mm``,
     its vertices on the sphere (``inscribed``) or centring the error on it (``centred``)."""
     if placement not in PLACEMENTS:
@@ -219,17 +219,17 @@ def check_stl_tolerance(design: Design, tol_mm: float) -> float:
 class _Mesh:
     """The mesh of one polarity, produced in chunks of triangles (float32 vertices)."""
 
-    def __init__(self, design: Design, polarity: str, tol_mm: float,
-                 features: list[Feature] | None = None, placement: str = "inscribed"):
+    def __init__(self, design: Design, polarity: Polarity, tol_mm: float,
+                 features: list[Feature] | None = None, placement: Placement = "inscribed"):
         self.d = design
         self.polarity = polarity
-        mirror = polarity == "master"  # a cast mirrors: see substrate.model.surface.to_part_frame
+        mirror = polarity.mirrored  # a cast mirrors: see substrate.model.surface.to_part_frame
         feats = features_for(design) if features is None else features
         self.features = [mirrored(f, design.size_mm[0]) for f in feats] if mirror else feats
         outline = design.plate_outline
         self.outline = outline.mirrored_x(design.size_mm[0]) if mirror else outline
         self.topo = topology(design, mirror=mirror)
-        self.sign = 1.0 if polarity == "master" else -1.0
+        self.sign = polarity.sign
         cap = design.cap
         slack = check_stl_tolerance(design, tol_mm)
         self.tol_eff = tol_mm - slack
@@ -508,11 +508,12 @@ class _Mesh:
         return out
 
 
-def stl_header(design: Design, polarity: str, tolerance_mm: float, vertices: str) -> bytes:
+def stl_header(design: Design, polarity: Polarity, tolerance_mm: float,
+               vertices: Placement) -> bytes:
     """The 80-byte header: polarity, units, frame, tolerance, then the name (cut to fit).
     It starts with "substrate", never "solid" (readers take that for an ASCII STL); the
     master's says MIRRORED (x = W - x_part: a cast mirrors), the substrate's part coords."""
-    if polarity == "master":
+    if polarity == Polarity.MASTER:
         frame = f"MIRRORED x={design.size_mm[0]:.6g}-x_part"  # type: ignore[index]
     else:
         frame = "part coords"
@@ -522,9 +523,9 @@ def stl_header(design: Design, polarity: str, tolerance_mm: float, vertices: str
     return raw.ljust(80, b" ")
 
 
-def write_stl(design: Design, path: str | Path, *, polarity: str | None = None,
+def write_stl(design: Design, path: str | Path, *, polarity: Polarity | None = None,
               tolerance_mm: float = 1e-3, features: list[Feature] | None = None,
-              vertices: str = "inscribed") -> tuple[Path, dict]:
+              vertices: Placement = "inscribed") -> tuple[Path, dict]:
     """Write the binary STL atomically; returns the path and facts for the manifest.
 
     ``features`` (fiducial marks, pin holes, in part coordinates) default to the design's
@@ -532,7 +533,7 @@ def write_stl(design: Design, path: str | Path, *, polarity: str | None = None,
     vertices on the sphere (``inscribed``) or centring the chordal error on it (``centred``,
     for inspection; :mod:`substrate.export.stl_vertices`).
     """
-    pol = Polarity.parse(polarity or design.polarity).value
+    pol = Polarity.parse(polarity or design.polarity)
     mesh = _Mesh(design, pol, tolerance_mm, features=features, placement=vertices)
     total = mesh.count()
     path = Path(path)
@@ -568,12 +569,12 @@ def write_stl(design: Design, path: str | Path, *, polarity: str | None = None,
     return path, info
 
 
-def stl_records(design: Design, *, polarity: str, tolerance_mm: float,
-                features: list[Feature] | None = None, vertices: str = "inscribed"
+def stl_records(design: Design, *, polarity: Polarity, tolerance_mm: float,
+                features: list[Feature] | None = None, vertices: Placement = "inscribed"
                 ) -> tuple[np.ndarray, float]:
     """The triangle records :func:`write_stl` writes after its 84-byte header (same mesher,
     same order, same bits), in memory; and the deviation bound (mm)."""
-    mesh = _Mesh(design, Polarity.parse(polarity).value, tolerance_mm, features=features,
+    mesh = _Mesh(design, Polarity.parse(polarity), tolerance_mm, features=features,
                  placement=vertices)
     out = np.empty(mesh.count(), RECORD)
     k = 0

@@ -14,11 +14,15 @@ facet's plane.
 
 from __future__ import annotations
 
+from typing import Literal, get_args
+
 import numpy as np
 
-__all__ = ["PLACEMENTS", "PLACED", "deviation_stats", "centre_vertices"]
+__all__ = ["Placement", "PLACEMENTS", "PLACED", "deviation_stats", "centre_vertices"]
 
-PLACEMENTS = ("inscribed", "centred")
+#: where the cap vertices go (the STL's ``--stl-vertices``)
+Placement = Literal["inscribed", "centred"]
+PLACEMENTS: tuple[Placement, ...] = get_args(Placement)
 #: how a file's manifest entry says where its vertices are
 PLACED = {"inscribed": "vertices on the sphere",
           "centred": "chordal error centred on the sphere (inspection reference)"}

@@ -8,6 +8,7 @@ from typing import Any
 
 from ..model.design import Design, Tolerances
 from .check import CheckOptions, CheckResult, check_scan
+from .check.result import PolarityChoice
 from .scan import AreaMap, Scan, read_data, read_scan
 
 __all__ = ["AreaMap", "CheckOptions", "CheckResult", "Scan", "check", "check_scan", "read_data",
@@ -15,7 +16,7 @@ __all__ = ["AreaMap", "CheckOptions", "CheckResult", "Scan", "check", "check_sca
 
 
 def check(scan_paths: str | Path | Sequence[str | Path], design: Design, *,
-          polarity: str = "auto", tip_radius_um: float | None = None,
+          polarity: PolarityChoice = "auto", tip_radius_um: float | None = None,
           tolerances: Tolerances | None = None, options: CheckOptions | None = None,
           together: bool = False, **read_options: Any
           ) -> CheckResult | list[CheckResult]:

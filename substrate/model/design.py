@@ -24,7 +24,7 @@ from .lattice import Lattice, hex_lattice, lattice_from_origin
 from .limits import LIMITS, MAX_DESIGN_DIMPLES, check_number, no_dimple_reason, show
 from .order import Order, order_from
 from .outline import Outline, outline_from, pair_mm, rectangle, scaled_spec
-from .panel import setup_panel
+from .panel import Panel, setup_panel
 from .polarity import Polarity
 from .presets import DEFAULT_PRESET, PRESETS, parse_wxh
 from .toml_out import to_toml
@@ -76,7 +76,7 @@ class Design:
     subtended_angle_deg: float = 70.0
     pitch_mm: float | None = None
     land_mm: float | None = None
-    polarity: str = "master"
+    polarity: Polarity = Polarity.MASTER  # a name ("master") is parsed
     size_mm: tuple[float, float] | None = None
     rows: int | None = None
     columns: int | None = None
@@ -95,13 +95,13 @@ class Design:
     #: what is delivered, materials, coating, process tolerances, acceptance (the ``[order]``
     #: table, :mod:`substrate.model.order`)
     order: Order = field(default_factory=Order)
-    #: the plate's outline (``[outline]``, :mod:`substrate.model.outline`); None: the
-    #: rectangle ``size_mm``. Other shapes set ``size_mm`` to their bounding box.
-    outline: Any = None
+    #: the plate's outline (``[outline]``, :mod:`substrate.model.outline`; a table is parsed);
+    #: None: the rectangle ``size_mm``. Other shapes set ``size_mm`` to their bounding box.
+    outline: Outline | None = None
     #: the region dimples may fill (``[field_outline]``); None: the plate less ``margin_mm``
-    field_outline: Any = None
+    field_outline: Outline | None = None
     #: zones no dimple enters (``[[keep_outs]]``: ejector pins, gates, labels)
-    keep_outs: tuple = ()
+    keep_outs: tuple[Outline, ...] = ()
     #: least distance from every rim to the field outline and to each keep-out (mm)
     clearance_mm: float = 0.0
     #: part position of lattice site (0, 0) (mm); None: the block is centred in the field.
@@ -109,7 +109,7 @@ class Design:
     lattice_origin_mm: tuple[float, float] | None = None
     #: N x M copies of this part on one sheet (``[panel]``, :mod:`substrate.model.panel`);
     #: the plate is then the sheet and the lattice the parts' union (the part: ``.part``)
-    panel: Any = None
+    panel: Panel | None = None
 
     def __post_init__(self) -> None:
         if self.panel is not None:
@@ -173,7 +173,7 @@ class Design:
         self._set("land_mm", p - d)
 
     def _set_plate(self) -> None:
-        self._set("polarity", Polarity.parse(self.polarity).value)
+        self._set("polarity", Polarity.parse(self.polarity))
         self._set("margin_mm", check_number("margin_mm", self.margin_mm, allow_zero=True))
         self._set("base_thickness_mm", check_number("base_thickness_mm", self.base_thickness_mm))
         if self.lattice_angle_deg not in (0, 90) or isinstance(self.lattice_angle_deg, bool):
@@ -460,6 +460,8 @@ class Design:
                 v = [dict(k.spec) for k in v]
             if isinstance(v, Tolerances):
                 v = dataclasses.asdict(v)
+            elif isinstance(v, Polarity):
+                v = str(v)  # the file's text
             elif isinstance(v, Order):
                 v = v.to_dict()
             elif isinstance(v, tuple):
@@ -531,10 +533,8 @@ class Design:
     def save(self, path: str | Path) -> Path:
         """Write the design file; ``.json`` for JSON, anything else TOML."""
         path = Path(path)
-        if path.suffix.lower() == ".json":
-            text = json.dumps(self.to_dict(), indent=2) + "\n"
-        else:
-            text = to_toml(self.to_dict())
+        d = self.to_dict()
+        text = json.dumps(d, indent=2) + "\n" if path.suffix.lower() == ".json" else to_toml(d)
         return atomic_write_text(path, text)
 
 

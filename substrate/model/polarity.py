@@ -26,19 +26,27 @@ class Polarity(str, Enum):
         return 1.0 if self is Polarity.MASTER else -1.0
 
     @property
+    def mirrored(self) -> bool:
+        """Whether this polarity's files are drawn mirrored (x -> W - x): the master's are,
+        because a cast mirrors (see :func:`substrate.model.surface.to_part_frame`)."""
+        return self is Polarity.MASTER
+
+    @property
     def other(self) -> Polarity:
         return Polarity.SUBSTRATE if self is Polarity.MASTER else Polarity.MASTER
 
     @classmethod
     def parse(cls, value: object, name: str = "polarity") -> Polarity:
         """The polarity named by ``value``; :class:`DesignError` naming ``name`` otherwise."""
+        if isinstance(value, cls):
+            return value
         try:
             return cls(value)
         except ValueError:
             raise DesignError(
-                f"{name}={show(value)} must be one of {', '.join(p.value for p in cls)}"
+                f"{name}={show(value)} must be one of {', '.join(cls)}"
             ) from None
 
 
-#: the polarity names, master first (the order files and tables use)
-POLARITIES = tuple(p.value for p in Polarity)
+#: the polarities, master first (the order files and tables use); each a ``str``, its name
+POLARITIES: tuple[Polarity, ...] = tuple(Polarity)

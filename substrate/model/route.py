@@ -26,6 +26,8 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
+from .polarity import Polarity
+
 __all__ = ["Process", "Step", "ORIGINATIONS", "STEPS", "CONVEX", "CONCAVE",
            "default_generations", "original_polarity", "limit_violations", "route_of",
            "route_table", "geometry_hash", "default_part_number", "check_route"]
@@ -208,7 +210,7 @@ def _gen_entry(g: int, pol: str, name: str, made_by: str, material: str, scale: 
     return {
         "generation": g, "name": name, "polarity": pol, "made_by": made_by,
         "material": material, "scale": scale, "deliverable": deliverable,
-        "model_polarity": "master" if convex else "substrate",
+        "model_polarity": Polarity.MASTER if convex else Polarity.SUBSTRATE,
         "frame": ("mirrored: x = W - x_part (the master's file frame)" if convex
                   else "part coordinates, face up"),
         "files": (["master_step", "master_stl", "master_grayscale_gds", "master_cell_step",

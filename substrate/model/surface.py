@@ -30,7 +30,7 @@ def nearest_dimple(design: Design, x, y) -> tuple[np.ndarray, np.ndarray]:
     return idx, dist
 
 
-def surface_height(design: Design, x, y, polarity: str | None = None) -> np.ndarray:
+def surface_height(design: Design, x, y, polarity: Polarity | None = None) -> np.ndarray:
     """Height z (mm, part coordinates) of the top surface at plan positions (x, y).
 
     The plate top is at ``base_thickness_mm``; a master's caps rise above it, a substrate's
@@ -41,7 +41,7 @@ def surface_height(design: Design, x, y, polarity: str | None = None) -> np.ndar
     >>> from substrate import preset
     >>> d = preset("1.0mm")
     >>> cx, cy = d.lattice.centers[0]
-    >>> round(float(surface_height(d, cx, cy, "master")) - d.base_thickness_mm, 6)
+    >>> round(float(surface_height(d, cx, cy, Polarity.MASTER)) - d.base_thickness_mm, 6)
     0.157649
     """
     sign = Polarity.parse(polarity or design.polarity).sign
@@ -49,7 +49,7 @@ def surface_height(design: Design, x, y, polarity: str | None = None) -> np.ndar
     return design.base_thickness_mm + sign * design.cap.height(rho)
 
 
-def to_part_frame(design: Design, polarity: str, x, y):
+def to_part_frame(design: Design, polarity: Polarity, x, y):
     """Coordinates in a polarity's file frame -> part coordinates.
 
     Part coordinates are those of the substrate as used, face up: the frame of the mask,
@@ -57,12 +57,12 @@ def to_part_frame(design: Design, polarity: str, x, y):
     previews) are mirrored, x -> W - x, because a cast mirrors: the substrate moulded on the
     master and turned face up lies in part coordinates, its asymmetric marks reading right.
     """
-    if polarity == "master":
+    if polarity == Polarity.MASTER:
         return design.size_mm[0] - np.asarray(x, float), np.asarray(y, float)
     return np.asarray(x, float), np.asarray(y, float)
 
 
-def file_height(design: Design, x, y, polarity: str) -> np.ndarray:
+def file_height(design: Design, x, y, polarity: Polarity) -> np.ndarray:
     """Height at (x, y) of the polarity's file frame (mirrored for the master)."""
     px, py = to_part_frame(design, polarity, x, y)
     return surface_height(design, px, py, polarity)

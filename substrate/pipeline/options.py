@@ -10,9 +10,9 @@ from registration.panel_mask import check_artwork
 
 from ..errors import OptionError
 from ..export import WRITERS
-from ..export.gds_levels import DEFAULT_LEVELS, check_levels, check_levels_tolerance
+from ..export.gds_levels import DEFAULT_LEVELS, LevelMap, check_levels, check_levels_tolerance
 from ..export.heightmap import check_pixel_um
-from ..export.stl_vertices import PLACEMENTS
+from ..export.stl_vertices import PLACEMENTS, Placement
 from ..model.constants import TOL
 from ..model.design import Design
 from ..model.polarity import POLARITIES, Polarity
@@ -61,12 +61,12 @@ class BuildOptions:
     design in :meth:`check`, both before anything is written."""
 
     #: polarities whose CAD and references are written, master first
-    polarities: tuple[str, ...] = POLARITIES
+    polarities: tuple[Polarity, ...] = POLARITIES
     formats: frozenset[str] = frozenset(FORMATS)
     #: STL chordal tolerance (mm), a guarantee
     stl_tolerance_mm: float = TOL.stl_chord_mm
     #: cap vertices on the sphere ("inscribed") or centring the chordal error ("centred")
-    stl_vertices: str = "inscribed"
+    stl_vertices: Placement = "inscribed"
     #: pixel pitch of the height map and sag tables; None: the default, coarsened to fit
     heightmap_pixel_um: float | None = None
     mask: MaskOptions = field(default_factory=MaskOptions)
@@ -77,12 +77,12 @@ class BuildOptions:
     #: height levels of the grayscale GDSII (None: from the form tolerance), and whether a
     #: level is a datatype or a layer
     gds_levels: int | None = DEFAULT_LEVELS
-    gds_level_map: str = "datatype"
+    gds_level_map: LevelMap = "datatype"
     #: how the command line derived the design (e.g. a coupon's margin), for the manifest
     design_notes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        pols = tuple(Polarity.parse(p).value for p in self.polarities)
+        pols = tuple(Polarity.parse(p) for p in self.polarities)
         if not pols:
             raise OptionError("polarities=() must name master, substrate or both")
         object.__setattr__(self, "polarities", pols)
@@ -116,12 +116,11 @@ class BuildOptions:
             WRITERS[name].check(design, self)
         check_pixel_um(design, self.heightmap_pixel_um)
         for pol in self.polarities:  # the master at its as-made scale
-            k = design.order.scale(0) if pol == "master" else 1.0
+            k = design.order.scale(0) if pol == Polarity.MASTER else 1.0
             check_levels_tolerance(design.scaled(k), self.gds_levels)
         check_route(design)
         m = self.mask
-        check_artwork(design, fids, toner_side=m.toner_side, scale_x=m.scale_x,
-                      scale_y=m.scale_y, polarity=m.polarity, lattice=m.lattice)
+        check_artwork(design, fids, m)
         if self.reflectance is not None:
             self.reflectance.check(design, m.polarity, m.lattice)
 
@@ -147,6 +146,6 @@ class BuildOptions:
                               "--allow-large to build it anyway, or split the sheet")
 
     @property
-    def shown_polarity(self) -> str:
+    def shown_polarity(self) -> Polarity:
         """The polarity height maps and previews show: the master when built, else the first."""
-        return "master" if "master" in self.polarities else self.polarities[0]
+        return Polarity.MASTER if Polarity.MASTER in self.polarities else self.polarities[0]

@@ -26,9 +26,7 @@ def panel_outputs(ctx: BuildContext, fids: list) -> None:
     panel = design.panel
     w, h = panel.part.size_mm
     parts: list[dict[str, Any]] = []
-    for p, art, _, _ in part_artworks(design, toner_side=m.toner_side, scale_x=m.scale_x,
-                                      scale_y=m.scale_y, polarity=m.polarity,
-                                      lattice=m.lattice):
+    for p, art, _, _ in part_artworks(design, m):
         path = write_pdf(art, ctx.path(f"{ctx.stem}_mask_{p.id}.pdf"))
         role = f"part_mask_pdf_{p.id}"
         ctx.add(role, path, f"mask artwork of part {p.id} alone (serial {p.serial}), page = "

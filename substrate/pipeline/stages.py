@@ -26,6 +26,7 @@ from ..export.profiles import (
 )
 from ..export.step_cell import write_cell_step, write_instanced_step, write_lattice_table
 from ..io import atomic_write_text
+from ..model.polarity import Polarity
 from ..optics import Film
 from ..reflectance import prepare, write_reflectance_film
 from .context import BuildContext
@@ -44,10 +45,10 @@ def stage_centers(ctx: BuildContext) -> None:
     ctx.add("dimple_centers_csv", p, f"{len(c)} dimple centres, part coordinates (mm)")
 
 
-def as_made(ctx: BuildContext, polarity: str):
+def as_made(ctx: BuildContext, polarity: Polarity):
     """(design, features, facts) of a polarity's files: the master's are drawn at the order's
     master scale (shrinkage compensation), the substrate's at the design (as used)."""
-    k = ctx.design.order.scale(0) if polarity == "master" else 1.0
+    k = ctx.design.order.scale(0) if polarity == Polarity.MASTER else 1.0
     d, feats = made_at(ctx.design, k)
     return d, feats, ({"scale": k, "scaled_for": "shrinkage of the mouldings to come"}
                       if k != 1.0 else {})
@@ -72,9 +73,9 @@ def stage_cad_forms(ctx: BuildContext) -> None:
     ``master_lattice_csv``, ``master_instanced_step``): the unit cell, where its copies go,
     and the plate with the cell instanced on the lattice."""
     o = ctx.options
-    if "master" not in o.polarities or "step" not in o.formats:
+    if Polarity.MASTER not in o.polarities or "step" not in o.formats:
         return
-    d, feats, facts = as_made(ctx, "master")
+    d, feats, facts = as_made(ctx, Polarity.MASTER)
     ctx.progress(f"CAD forms: unit cell, lattice table, {d.dimple_count} instances of the cell")
     p, meta = write_cell_step(d, ctx.path(f"{ctx.stem}_master_cell.step"))
     ctx.add("master_cell_step", p, "master unit cell: one cap as a closed solid, rim centre at "
@@ -156,8 +157,7 @@ def stage_mask(ctx: BuildContext) -> None:
     ctx.progress(plan.summary())
     ctx.progress(f"mask artwork: {len(fids)} registration features, toner side {m.toner_side}, "
                  f"printer scale {m.scale_x:g} x {m.scale_y:g}")
-    art, t, info = artwork_for(design, fids, toner_side=m.toner_side, scale_x=m.scale_x,
-                               scale_y=m.scale_y, polarity=m.polarity, lattice=m.lattice)
+    art, t, info = artwork_for(design, fids, m)
     stem = f"{ctx.stem}_mask"
     meta = {"page_mm": info["page_mm"], "toner_side": m.toner_side, "mirrored": info["mirrored"],
             "printer_scale": info["printer_scale"]}
@@ -203,8 +203,7 @@ def stage_reflectance(ctx: BuildContext) -> None:
     r, m = ctx.options.reflectance, ctx.options.mask
     if r is None:
         return
-    job = prepare(ctx.design, r, toner_side=m.toner_side, scale_x=m.scale_x,
-                  scale_y=m.scale_y, polarity=m.polarity, lattice=m.lattice)
+    job = prepare(ctx.design, r, m)
     arts, section = write_reflectance_film(job, ctx.out_dir, ctx.stem, ctx.progress)
     for a in arts:
         ctx.add(a.role, a.path, a.description, **a.facts)

@@ -25,10 +25,11 @@ import numpy as np
 from ..errors import OptionError, OutputError, OutputExistsError
 from ..export import WRITERS
 from ..export.features import Feature, scaled
+from ..export.stl_vertices import Placement
 from ..io import TEMP_SUFFIX, atomic_write_text, sha256_file
 from ..model.constants import TOL
 from ..model.design import Design
-from ..model.polarity import POLARITIES
+from ..model.polarity import POLARITIES, Polarity
 from .options import FORMATS, LARGE, estimate, over_large
 from .outdir import owned_tile_folder, shown_names
 from .tiles import Tile, TilePlan, check_tile_lattice, join_rule, tile_datums, tile_design
@@ -48,10 +49,10 @@ CSV_COLUMNS = ("id", "row", "column", "name", "offset_x_mm", "offset_y_mm", "bbo
 class TileJob:
     """What a tile job writes."""
 
-    polarities: tuple[str, ...] = POLARITIES
+    polarities: tuple[Polarity, ...] = POLARITIES
     formats: frozenset[str] = frozenset(FORMATS)
     stl_tolerance_mm: float = TOL.stl_chord_mm
-    stl_vertices: str = "inscribed"
+    stl_vertices: Placement = "inscribed"
     allow_large: bool = False
 
 
@@ -102,7 +103,7 @@ def _write_tile_files(d: Design, tile: Tile, job: TileJob, folder: Path) -> dict
     info: dict[str, Any] = {}
     timings = {}
     for pol in job.polarities:
-        k = d.order.scale(0) if pol == "master" else 1.0
+        k = d.order.scale(0) if pol == Polarity.MASTER else 1.0
         dk, feats = made_at(d, tile, k)
         for fmt in WRITERS.values():
             if fmt.name not in job.formats:

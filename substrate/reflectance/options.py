@@ -7,8 +7,11 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from registration.mask import LatticeMode, TonerSide
+
 from ..errors import ReflectanceError
 from ..model.design import Design
+from ..model.polarity import Polarity
 from ..optics import Film
 from .halftone import HALFTONES
 from .raster import DeviceGrid
@@ -84,17 +87,17 @@ class ReflectanceOptions:
         if isinstance(f, bool) or not isinstance(f, int) or not 1 <= f <= 1000:
             raise ReflectanceError(f"frames={f!r} must be a whole number in 1..1000")
 
-    def ink(self, toner_side: str) -> Film:
+    def ink(self, toner_side: TonerSide) -> Film:
         """Where the ink is: facing the dimples (toner side down) or on the film's top face."""
         thick = self.film_um * 1e-3 if toner_side == "up" else 0.0
         return Film(gap_mm=self.gap_um * 1e-3, thickness_mm=thick)
 
-    def check(self, design: Design, polarity: str, lattice: str) -> None:
+    def check(self, design: Design, polarity: Polarity, lattice: LatticeMode) -> None:
         """Refuse what the design and mask options cannot carry, before anything is written."""
         from .readers import read_reflectance
 
-        if polarity != "substrate":
-            raise ReflectanceError(f"polarity={polarity!r}: a reflectance film is laid on the "
+        if polarity != Polarity.SUBSTRATE:
+            raise ReflectanceError(f"polarity='{polarity}': a reflectance film is laid on the "
                                    "substrate (the metalised dimples), not the master")
         if lattice != "none":
             raise ReflectanceError(f"mask-lattice={lattice!r} must be none with a reflectance "

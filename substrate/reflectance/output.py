@@ -10,6 +10,7 @@ from typing import Any
 
 from registration.artwork import Artwork, PageTransform
 from registration.fiducials import place_fiducials
+from registration.mask import MaskOptions, TonerSide
 from registration.panel_mask import artwork_for
 
 from ..io import sha256_file
@@ -35,7 +36,7 @@ class FilmJob:
     design: Design
     rmap: ReflectanceMap
     options: ReflectanceOptions
-    toner_side: str
+    toner_side: TonerSide
     art: Artwork
     transform: PageTransform
     dev: DeviceGrid
@@ -54,16 +55,15 @@ class FilmJob:
         return render_film(self.design, fs, self.art, self.transform, self.dev)
 
 
-def prepare(design: Design, options: ReflectanceOptions, *, toner_side: str = "down",
-            scale_x: float = 1.0, scale_y: float = 1.0, polarity: str = "substrate",
-            lattice: str = "none") -> FilmJob:
-    """Read the function and draw the frame (checks everything; writes nothing)."""
-    options.check(design, polarity, lattice)
+def prepare(design: Design, options: ReflectanceOptions, mask: MaskOptions | None = None
+            ) -> FilmJob:
+    """Read the function and draw the frame in the mask artwork's (default:
+    :class:`MaskOptions`); checks everything, writes nothing."""
+    mask = MaskOptions() if mask is None else mask
+    options.check(design, mask.polarity, mask.lattice)
     rmap = read_reflectance(options.source, allow_large=options.allow_large)
-    art, t, info = artwork_for(design, place_fiducials(design), toner_side=toner_side,
-                                scale_x=scale_x, scale_y=scale_y, polarity=polarity,
-                                lattice=lattice)
-    return FilmJob(design=design, rmap=rmap, options=options, toner_side=toner_side, art=art,
+    art, t, info = artwork_for(design, place_fiducials(design), mask)
+    return FilmJob(design=design, rmap=rmap, options=options, toner_side=mask.toner_side, art=art,
                    transform=t, dev=DeviceGrid(options.dpi, design.size_mm), info=info)
 
 

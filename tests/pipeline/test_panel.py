@@ -258,11 +258,12 @@ def test_panel_artwork_lattice_dots_lie_on_every_panel_dimple(toner, sx, sy):
     """Each part's artwork is moved onto the panel page: its lattice dots must land on the
     panel's dimples after the panel's own mirror (x -> W - x about the sheet centre, toner
     side down) and printer factors (drawn 1/F about the centre)."""
+    from registration.mask import MaskOptions
     from registration.panel_mask import panel_mask_artwork
 
     d = part_alone().replace(panel=PANEL)
-    art, _, _ = panel_mask_artwork(d, toner_side=toner, scale_x=sx, scale_y=sy,
-                                   lattice="dots")
+    art, _, _ = panel_mask_artwork(d, opts=MaskOptions(toner_side=toner, scale_x=sx,
+                                                       scale_y=sy, lattice="dots"))
     dots = art.layer("lattice").dots
     W, H = d.size_mm
     c = d.lattice.centers

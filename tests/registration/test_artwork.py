@@ -75,14 +75,14 @@ def test_gds_in_micrometres_with_its_layer_map(tmp_path, build):
 
 def test_gds_read_by_klayout_has_the_artwork_area(tmp_path, build):
     db = pytest.importorskip("klayout.db")
-    from registration.mask import mask_artwork
+    from registration.mask import MaskOptions, mask_artwork
 
     d = preset("1.0mm")
     _, man, _ = build(tmp_path, d, toner_side="down", gds=True)
     ly = db.Layout()
     ly.read(str(tmp_path / man["artifacts"]["mask_gds"]["path"]))
     assert ly.dbu == pytest.approx(0.001)  # 1 nm in um: the user unit is 1 um
-    art, _, _ = mask_artwork(d, toner_side="down")
+    art, _, _ = mask_artwork(d, opts=MaskOptions(toner_side="down"))
     for lay in art.layers:
         want = sum(_shoelace(p.outer) - sum(_shoelace(h) for h in p.holes) for p in lay.pieces)
         if not want:
@@ -95,7 +95,7 @@ def test_gds_read_by_klayout_has_the_artwork_area(tmp_path, build):
 
 def test_dxf_extents_set_and_every_region_drawn_once(tmp_path, build):
     ezdxf = pytest.importorskip("ezdxf")
-    from registration.mask import mask_artwork
+    from registration.mask import MaskOptions, mask_artwork
 
     d = preset("1.0mm")
     _, man, _ = build(tmp_path, d, toner_side="down")
@@ -103,7 +103,7 @@ def test_dxf_extents_set_and_every_region_drawn_once(tmp_path, build):
     msp = doc.modelspace()
     # no closed polylines: a converter that fills them would fill the holes of the rings too
     assert len(msp.query("LWPOLYLINE POLYLINE")) == 0
-    art, _, _ = mask_artwork(d, toner_side="down")
+    art, _, _ = mask_artwork(d, opts=MaskOptions(toner_side="down"))
     hatches = list(msp.query("HATCH"))
     assert len(hatches) == sum(len(lay.pieces) for lay in art.layers)
     verts = np.concatenate([np.array([v[:2] for v in p.vertices]) for h in hatches

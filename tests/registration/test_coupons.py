@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from registration.fiducials import fiducial_plan, fit_margin, outline, place_fiducials
-from registration.mask import mask_artwork
+from registration.mask import MaskOptions, mask_artwork
 from substrate.cli.main import main
 from substrate.errors import DesignError
 from substrate.model import preset
@@ -187,7 +187,7 @@ def test_mask_stays_inside_the_outline_and_off_the_dimples(design):
     film is cut along it) and 0.1 mm from every rim; the outline follows the plate."""
     d = design()
     W, H = d.size_mm
-    art, _, info = mask_artwork(d, toner_side="up")
+    art, _, info = mask_artwork(d, opts=MaskOptions(toner_side="up"))
     if d.outline is None:
         edge_of = lambda p: _rect_edge(p, W, H)  # noqa: E731
     else:
@@ -211,7 +211,7 @@ def test_mask_stays_inside_the_outline_and_off_the_dimples(design):
 def test_cli_coupon_margin_rule():
     """--size without --margin: a plate that holds the full set keeps the preset margin; a
     coupon gets a smaller one, said in a note."""
-    from substrate.cli.common import design_from_args
+    from substrate.cli.common import design_and_notes, design_from_args
 
     class Args:
         design_file, preset, pitch, margin, name, fiducial_kind = None, "1.0mm", None, None, \
@@ -219,10 +219,11 @@ def test_cli_coupon_margin_rule():
 
     a = Args()
     a.size = (60.0, 40.0)
-    assert design_from_args(a).margin_mm == 4.0 and a.design_notes == []
+    d, notes = design_and_notes(a)
+    assert d.margin_mm == 4.0 and notes == ()
     a.size = (10.0, 10.0)
-    d = design_from_args(a)
-    assert d.margin_mm < 4.0 and "margin_mm=4" in a.design_notes[0]
+    d, notes = design_and_notes(a)
+    assert d.margin_mm < 4.0 and "margin_mm=4" in notes[0]
     a.margin = 3.5  # an explicit margin is kept
     assert design_from_args(a).margin_mm == 3.5
 

@@ -194,7 +194,7 @@ def test_artwork_never_covers_a_dimple_and_stays_on_the_page(name, changes):
 
     d = preset(name).replace(**changes)
     W, H = d.size_mm
-    art, t, _ = mask_artwork(d, toner_side="up")
+    art, t, _ = mask_artwork(d, opts=MaskOptions(toner_side="up"))
     tree = cKDTree(d.lattice.centers)
     for lay in art.layers:
         for p in lay.pieces:
@@ -215,8 +215,8 @@ def test_mask_for_the_master_follows_its_mirrored_frame(toner):
     d = preset("1.0mm")
     w = d.size_mm[0]
     xy = np.array([[f.x_mm, f.y_mm] for f in place_fiducials(d)])
-    _, t_sub, _ = mask_artwork(d, toner_side=toner, polarity="substrate")
-    _, t_mas, _ = mask_artwork(d, toner_side=toner, polarity="master")
+    _, t_sub, _ = mask_artwork(d, opts=MaskOptions(toner_side=toner, polarity="substrate"))
+    _, t_mas, _ = mask_artwork(d, opts=MaskOptions(toner_side=toner, polarity="master"))
     on_sub = t_sub.points(xy)
     on_mas = t_mas.points(xy)
     np.testing.assert_allclose(on_mas[:, 0], w - on_sub[:, 0], atol=1e-9)

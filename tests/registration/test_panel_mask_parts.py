@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import registration.panel_mask as pm
+from registration.mask import MaskOptions
 from substrate import preset
 from substrate.pipeline import BuildOptions
 
@@ -33,10 +34,10 @@ def _same_layers(a, b):
 @pytest.mark.parametrize("toner_side", ["down", "up"])
 def test_each_part_is_the_part_drawn_alone(toner_side):
     d = panel(1, 3)
-    kw = dict(toner_side=toner_side, polarity="substrate")
+    opts = MaskOptions(toner_side=toner_side, polarity="substrate")
     serials = []
-    for p, art, t, info in pm.part_artworks(d, **kw):
-        ref, t_ref, info_ref = pm.part_artwork(d, p, **kw)
+    for p, art, t, info in pm.part_artworks(d, opts):
+        ref, t_ref, info_ref = pm.part_artwork(d, p, opts)
         _same_layers(art, ref)
         assert (art.title, art.meta, info) == (ref.title, ref.meta, info_ref)
         assert (t.ax, t.bx, t.ay, t.by) == (t_ref.ax, t_ref.bx, t_ref.ay, t_ref.by)

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from ...model.design import Design, Tolerances
-from ...model.polarity import Polarity
+from ...model.polarity import POLARITIES, Polarity
 from ..scan import AreaMap
 from .areal_dimple import Features, fit_dimple
 from .areal_fit import apply_rigid, block_means, deep_regions, fit_rigid, positions, robust_plane
@@ -47,7 +47,7 @@ from .judging import _lighting_measure, quantity_reasons, settle_hint, summary_r
 from .lattice import cumulative_limit_um, local_pitches
 from .params import DEFAULTS, FIT, CheckOptions
 from .reference import PlateForm, fit_form
-from .result import CheckResult, DimpleResult, Section
+from .result import CheckResult, DimpleResult, PolarityChoice, Section
 
 __all__ = ["check_map"]
 
@@ -114,17 +114,18 @@ def _rough_land(zc: np.ndarray, XY: np.ndarray) -> np.ndarray:
     return p
 
 
-def _polarity(r: np.ndarray, design: Design, polarity: str) -> tuple[str, str]:
+def _polarity(r: np.ndarray, design: Design, polarity: PolarityChoice
+              ) -> tuple[Polarity, str]:
     """The polarity asked for, or the one the heights above the land say: caps rising
     from it (a master) or dimples below it."""
-    if polarity in ("master", "substrate"):
-        return polarity, "option"
+    if polarity in POLARITIES:
+        return Polarity(polarity), "option"
     h = design.cap.sag_mm
     up = int(np.sum(r > FIT.detect_depth_frac * h))
     down = int(np.sum(r < -FIT.detect_depth_frac * h))
     if up == down:
         return design.polarity, "design"
-    return ("master" if up > down else "substrate"), "detected"
+    return (Polarity.MASTER if up > down else Polarity.SUBSTRATE), "detected"
 
 
 def _coarse(m: AreaMap, fr: _Frame, a: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -440,7 +441,7 @@ def check_map(
     *,
     tol: Tolerances | None = None,
     opts: CheckOptions | None = None,
-    polarity: str = "auto",
+    polarity: PolarityChoice = "auto",
     origin: Any = None,
     map_frame: str = "part",
     progress: Callable[[str], None] | None = None,
@@ -464,7 +465,7 @@ def check_map(
     zc, frac, XY, b = _coarse(m, fr, a)
     r0 = zc - _plane_at(_rough_land(zc, XY), XY[0], XY[1])
     pol, pol_src = _polarity(r0, design, polarity)
-    sign = Polarity(pol).sign
+    sign = pol.sign
     zl = -sign * r0
     plane, sig, n_land, u_b, u_m, form = _land_plane(zc, frac, XY, zl, design)
     zl = -sign * (zc - form(XY[0], XY[1]))

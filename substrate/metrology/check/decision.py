@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal, get_args
 
-__all__ = ["K", "K_PLANE", "Measured", "combine", "decide", "measured", "worst"]
+__all__ = ["K", "K_PLANE", "VERDICTS", "Verdict", "Measured", "combine", "decide", "measured",
+           "worst"]
 
 #: coverage factor of the expanded uncertainty U = k u (about 95 %)
 K = 2.0
@@ -27,11 +28,13 @@ K = 2.0
 #: only 86 % of the time when the true distance is small (e^-2 of it lies beyond 2 u).
 K_PLANE = math.sqrt(-2.0 * math.log(1.0 - math.erf(K / math.sqrt(2.0))))
 
+#: the verdict of a quantity, a dimple or a check
+Verdict = Literal["pass", "inconclusive", "fail"]
 #: verdicts, best first
-VERDICTS = ("pass", "inconclusive", "fail")
+VERDICTS: tuple[Verdict, ...] = get_args(Verdict)
 
 
-def decide(value: float, U: float, lo: float | None, hi: float | None) -> str:
+def decide(value: float, U: float, lo: float | None, hi: float | None) -> Verdict:
     """Verdict of ``value +- U`` against the zone [lo, hi] (either limit may be None)."""
     if not (math.isfinite(value) and math.isfinite(U)):
         return "inconclusive"
@@ -42,7 +45,7 @@ def decide(value: float, U: float, lo: float | None, hi: float | None) -> str:
     return "inconclusive"
 
 
-def worst(verdicts: list[str]) -> str:
+def worst(verdicts: list[Verdict]) -> Verdict:
     """fail if any fails, else inconclusive if any is, else pass (pass for none)."""
     return max(verdicts, key=VERDICTS.index) if verdicts else "pass"
 
@@ -57,7 +60,7 @@ class Measured:
     U: float
     lo: float | None
     hi: float | None
-    verdict: str
+    verdict: Verdict
     budget: dict[str, float] = field(default_factory=dict)
 
     def dominant(self) -> str | None:

@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from .decision import Verdict
+
 __all__ = ["SPIKE_MAX_FRAC", "SPIKE_MIN_POINTS", "SPIKE_PX", "SPIKE_RUN", "Defect", "Spikes",
            "dedupe", "find_patches", "find_runs", "spike_note"]
 
@@ -81,7 +83,7 @@ class Defect:
     x_mm: float
     y_mm: float | None
     points: int
-    verdict: str
+    verdict: Verdict
     limit_um: float
     on: str = "cap"
     from_centre_mm: float | None = None

@@ -28,7 +28,7 @@ from .measure import (
 )
 from .offsets import abs_range, consensus_offsets, offset_ranges
 from .params import DEFAULTS, FIT, CheckOptions
-from .result import CheckResult, DimpleResult, LevelledProfile
+from .result import CheckResult, DimpleResult, LevelledProfile, PolarityChoice
 
 __all__ = ["LineMeasurement", "check_scan", "judge_line", "measure_line"]
 
@@ -57,7 +57,7 @@ class LineMeasurement:
     dimples: list[DimpleResult]
     skipped: list[dict[str, Any]]
     leveling: dict[str, Any]
-    polarity: str
+    polarity: Polarity
     polarity_source: str
     reasons: list[str]
     notes: list[str]
@@ -90,7 +90,7 @@ def measure_line(
     scan: Scan,
     design: Design,
     *,
-    polarity: str = "auto",
+    polarity: PolarityChoice = "auto",
     tip_radius_um: float | None = None,
     tolerances: Tolerances | None = None,
     options: CheckOptions | None = None,
@@ -121,7 +121,7 @@ def measure_line(
                      f"({k * step * 1e3:.3g} um, finer than any stylus resolves a cap)")
         step = float(np.median(np.diff(x)))
     pol, pol_src, reasons = choose_polarity(x, z_mm, design, polarity)
-    sign = Polarity(pol).sign
+    sign = pol.sign
     zd = -sign * z_mm  # features point down, land on top
     if tip_um is None:
         notes.append("no stylus tip radius given (--tip-radius-um) or in the file: taken as 0")
@@ -261,7 +261,7 @@ def check_scan(
     scan: Scan,
     design: Design,
     *,
-    polarity: str = "auto",
+    polarity: PolarityChoice = "auto",
     tip_radius_um: float | None = None,
     tolerances: Tolerances | None = None,
     options: CheckOptions | None = None,

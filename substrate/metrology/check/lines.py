@@ -21,7 +21,7 @@ import numpy as np
 
 from ...errors import OptionError
 from ...model.design import Design
-from .decision import Measured, combine, worst
+from .decision import VERDICTS, Measured, combine, worst
 from .judging import settle_hint, summary_reasons
 from .line import LineMeasurement, judge_line
 from .result import CheckResult, DimpleResult
@@ -168,7 +168,7 @@ def _merge(ds: list[DimpleResult]) -> DimpleResult:
 
 
 def _rank(m: Measured) -> int:
-    return ("pass", "inconclusive", "fail").index(m.verdict)
+    return VERDICTS.index(m.verdict)
 
 
 def check_lines(lms: list[LineMeasurement], geos: list[LineGeometry | None],

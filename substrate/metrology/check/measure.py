@@ -34,7 +34,7 @@ from .reference import (
     model_terms,
     white_sigma,
 )
-from .result import DimpleResult, Section, SectionFit, round7
+from .result import DimpleResult, PolarityChoice, Section, SectionFit, round7
 
 __all__ = [
     "LineFrame",
@@ -48,8 +48,8 @@ __all__ = [
 ]
 
 _LOOKS = {
-    "master": "caps standing on the land (a master)",
-    "substrate": "dimples cut into the land (a substrate)",
+    Polarity.MASTER: "caps standing on the land (a master)",
+    Polarity.SUBSTRATE: "dimples cut into the land (a substrate)",
 }
 
 
@@ -86,22 +86,23 @@ def _plausible_count(x: np.ndarray, zd: np.ndarray, design: Design) -> int:
 
 
 def choose_polarity(
-    x: np.ndarray, z_mm: np.ndarray, design: Design, polarity: str
-) -> tuple[str, str, list[str]]:
+    x: np.ndarray, z_mm: np.ndarray, design: Design, polarity: PolarityChoice
+) -> tuple[Polarity, str, list[str]]:
     """(polarity, where it came from, reasons): the one asked for, checked against the
     profile, or for "auto" the one more runs of the profile look like (the design's on a tie)."""
-    counts = {p.value: _plausible_count(x, -p.sign * z_mm, design) for p in Polarity}
+    counts = {p: _plausible_count(x, -p.sign * z_mm, design) for p in Polarity}
     reasons = []
     if polarity in counts:
-        other = Polarity(polarity).other.value
-        if counts[other] > counts[polarity]:
+        asked = Polarity(polarity)
+        if counts[asked.other] > counts[asked]:
             reasons.append(
-                f"the profile shows {_LOOKS[other]}, not the {polarity} asked for: check --polarity"
+                f"the profile shows {_LOOKS[asked.other]}, not the {asked} asked for: check "
+                "--polarity"
             )
-        return polarity, "option", reasons
+        return asked, "option", reasons
     if polarity != "auto":
         raise OptionError(f"polarity={polarity!r} must be master, substrate or auto")
-    if counts["master"] == counts["substrate"]:
+    if counts[Polarity.MASTER] == counts[Polarity.SUBSTRATE]:
         return design.polarity, "design", reasons
     return max(counts, key=counts.get), "detected", reasons  # type: ignore[arg-type]
 
@@ -125,14 +126,14 @@ def land_mask(
     design: Design,
     r_tip: float,
     step: float,
-    polarity: str | None = None,
+    polarity: Polarity | None = None,
 ) -> np.ndarray:
     """Everything outside the candidates' rims (with a guard) and near the envelope."""
     land = np.ones(len(x), bool)
     # the candidates' extents are those of the traced circles: beside a convex cap that is
     # where the ball leaves the land; over a concave dimple the ball rolls on the rim edge
     # for about r sag / a before the traced circle begins, below the land
-    sign = Polarity(design.polarity).sign if polarity is None else Polarity(polarity).sign
+    sign = (design.polarity if polarity is None else Polarity(polarity)).sign
     guard = (
         FIT.land_guard_frac * design.cap.rim_radius_mm
         + (FIT.land_guard_tips * r_tip if sign < 0 else 0.0)

@@ -6,15 +6,18 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from ...model.design import Design, Tolerances
-from .decision import Measured, worst
+from ...model.polarity import Polarity
+from .decision import Measured, Verdict, worst
 
 __all__ = [
     "EXIT",
+    "Outcome",
+    "PolarityChoice",
     "CheckResult",
     "overall_exit",
     "overall_verdict",
@@ -25,8 +28,12 @@ __all__ = [
     "round7",
 ]
 
-#: verdict -> exit code (``none``: nothing was checked, the input does not fit the check)
-EXIT = {"pass": 0, "fail": 1, "inconclusive": 3, "none": 2}
+#: a check's outcome: its verdict, or ``none`` (nothing was checked, the input does not fit)
+Outcome = Literal[Verdict, "none"]
+#: outcome -> exit code
+EXIT: dict[Outcome, int] = {"pass": 0, "fail": 1, "inconclusive": 3, "none": 2}
+#: the polarity a check is asked to judge against: one, or "auto" (the one the scan shows)
+PolarityChoice = Polarity | Literal["auto"]
 
 
 def round7(v: float, digits: int = 7) -> float:
@@ -103,7 +110,7 @@ class LevelledProfile:
 class DimpleResult:
     index: int
     x_mm: float
-    verdict: str = "pass"
+    verdict: Verdict = "pass"
     reasons: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     settle: str | None = None
@@ -171,12 +178,12 @@ class DimpleResult:
 
 @dataclass
 class CheckResult:
-    verdict: str
+    verdict: Outcome
     dimples: list[DimpleResult]
     pitch: dict[str, Any]
     leveling: dict[str, Any]
     scan: dict[str, Any]
-    polarity: str
+    polarity: Polarity
     polarity_source: str
     tolerances: Tolerances
     design: Design
@@ -243,7 +250,7 @@ class CheckResult:
         }
 
 
-def overall_verdict(results: list[CheckResult]) -> str:
+def overall_verdict(results: list[CheckResult]) -> Outcome:
     """The verdict of several results: the worst of those that checked something, ``none``
     when none did."""
     checked = [r.verdict for r in results if not r.checked_nothing]

@@ -18,7 +18,7 @@ from ...model.design import Design, Tolerances
 from ..scan import AreaMap, Scan, read_data
 from .line import judge_line, measure_line
 from .params import DEFAULTS, CheckOptions
-from .result import CheckResult
+from .result import CheckResult, PolarityChoice
 
 __all__ = ["check_files", "report_paths", "write_csv", "write_reports"]
 
@@ -48,7 +48,7 @@ def check_files(
     *,
     tol: Tolerances | None = None,
     opts: CheckOptions | None = None,
-    polarity: str = "auto",
+    polarity: PolarityChoice = "auto",
     tip_radius_um: float | None = None,
     lines: Sequence[Sequence[float]] | None = None,
     origin: Sequence[float] | None = None,

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from ..decision import VERDICTS
 from ..result import CheckResult, DimpleResult
 from .bands import COLOURS, plot_bands, summary_lines
 
@@ -28,7 +29,7 @@ def _worst(result: CheckResult) -> DimpleResult | None:
             dev = max(abs(q["radius_mm"].value / cap.radius_mm - 1) * 100 / tol.radius_pct,
                       abs(q["sag_um"].value - cap.sag_mm * 1e3) / tol.sag_um,
                       q.get("form_rms_um").value / tol.form_rms_um if "form_rms_um" in q else 0)
-        return (("pass", "inconclusive", "fail").index(d.verdict), dev)
+        return (VERDICTS.index(d.verdict), dev)
 
     cands = [d for d in result.dimples if d._resmap is not None]
     return max(cands, key=score) if cands else None
