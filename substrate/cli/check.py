@@ -16,6 +16,7 @@ from typing import Any, NamedTuple
 
 from ..errors import OptionError, OutputError
 from ..metrology.check import CheckOptions, CheckResult
+from ..metrology.check.areal import MAP_FRAMES
 from ..metrology.check.params import DEFAULTS
 from ..metrology.check.result import PolarityChoice, overall_exit, overall_verdict
 from ..metrology.check.run import check_files, report_paths, write_csv, write_reports
@@ -84,7 +85,7 @@ def register(sub: Any) -> None:
                         "(X0, Y0), towards (X1, Y1); once per SCAN, in order")
     p.add_argument("--origin", type=coordinate_mm, nargs=2, metavar=("X0", "Y0"),
                    help="part position (mm) of an areal map's first point")
-    p.add_argument("--map-frame", choices=("part", "master"), default="part",
+    p.add_argument("--map-frame", choices=MAP_FRAMES, default="part",
                    help="an areal map's x, y: part coordinates (default), or the master's "
                         "mirrored file frame")
     p.add_argument("--part", metavar="K",

@@ -76,7 +76,7 @@ class Design:
     subtended_angle_deg: float = 70.0
     pitch_mm: float | None = None
     land_mm: float | None = None
-    polarity: Polarity = Polarity.MASTER  # a name ("master") is parsed
+    polarity: Polarity = Polarity.MASTER  # its name in a design file is parsed
     size_mm: tuple[float, float] | None = None
     rows: int | None = None
     columns: int | None = None

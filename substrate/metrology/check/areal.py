@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -49,20 +49,24 @@ from .params import DEFAULTS, FIT, CheckOptions
 from .reference import PlateForm, fit_form
 from .result import CheckResult, DimpleResult, PolarityChoice, Section
 
-__all__ = ["check_map"]
+__all__ = ["check_map", "MapFrame", "MAP_FRAMES"]
+
+#: the frame a map's x runs in: the part's, or the master's mirrored one (x -> W - x)
+MapFrame = Literal["part", "master"]
+MAP_FRAMES: tuple[MapFrame, ...] = get_args(MapFrame)
 
 class _Frame:
     """Map coordinates (mm) <-> part coordinates."""
 
-    def __init__(self, m: AreaMap, design: Design, origin: Any, map_frame: str) -> None:
+    def __init__(self, m: AreaMap, design: Design, origin: Any, map_frame: MapFrame) -> None:
         if origin is not None and not all(math.isfinite(float(v)) for v in origin):
             from ...errors import OptionError
 
             raise OptionError(f"origin=({origin[0]:g}, {origin[1]:g}) must be finite (mm)")
-        if map_frame not in ("part", "master"):
+        if map_frame not in MAP_FRAMES:
             from ...errors import OptionError
 
-            raise OptionError(f"map_frame={map_frame!r} must be part or master")
+            raise OptionError(f"map_frame={map_frame!r} must be {' or '.join(MAP_FRAMES)}")
         self.x0, self.y0 = (float(origin[0]), float(origin[1])) if origin else (m.x0_mm, m.y0_mm)
         self.dx, self.dy = m.dx_mm, m.dy_mm
         self.mirror = map_frame == "master"
@@ -443,7 +447,7 @@ def check_map(
     opts: CheckOptions | None = None,
     polarity: PolarityChoice = "auto",
     origin: Any = None,
-    map_frame: str = "part",
+    map_frame: MapFrame = "part",
     progress: Callable[[str], None] | None = None,
 ) -> CheckResult:
     """Level the map on its land, find every whole dimple, fit each as a sphere, register

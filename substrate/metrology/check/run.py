@@ -8,7 +8,7 @@ import io
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,6 +19,9 @@ from ..scan import AreaMap, Scan, read_data
 from .line import judge_line, measure_line
 from .params import DEFAULTS, CheckOptions
 from .result import CheckResult, PolarityChoice
+
+if TYPE_CHECKING:
+    from .areal import MapFrame
 
 __all__ = ["check_files", "report_paths", "write_csv", "write_reports"]
 
@@ -52,7 +55,7 @@ def check_files(
     tip_radius_um: float | None = None,
     lines: Sequence[Sequence[float]] | None = None,
     origin: Sequence[float] | None = None,
-    map_frame: str = "part",
+    map_frame: MapFrame = "part",
     progress: Callable[[str], None] | None = None,
     read_options: dict[str, Any] | None = None,
 ) -> list[CheckResult]:
