@@ -22,9 +22,10 @@ from ..metrology.check.result import PolarityChoice, overall_exit, overall_verdi
 from ..metrology.check.run import check_files, report_paths, write_csv, write_reports
 from ..model.design import Design, Tolerances, load_design
 from ..model.panel import choose_part
-from ..model.polarity import POLARITIES, Polarity
+from ..model.polarity import Polarity
 from .common import (
     EXIT_INVALID,
+    POLARITY_NAMES,
     add_scan_memory_arg,
     check_outputs,
     coordinate_mm,
@@ -62,7 +63,7 @@ def register(sub: Any) -> None:
                    help="the instrument's files, as exported (several scans of one part)")
     p.add_argument("--design", type=Path, required=True, metavar="PATH",
                    help="a build's manifest.json (or its folder), or a design file")
-    p.add_argument("--polarity", choices=("auto", *POLARITIES), default="auto",
+    p.add_argument("--polarity", choices=("auto", *POLARITY_NAMES), default="auto",
                    help="caps standing up (master) or dimples cut in (substrate); "
                         "default: from the scan")
     p.add_argument("--tip-radius-um", type=float, metavar="UM",

@@ -223,8 +223,10 @@ def add_mask_args(p: argparse.ArgumentParser) -> None:
                    help="list every dimple centre in the fiducials CSV, part and mask frames")
 
 
+#: the polarities' names, master first: ``--polarity`` choices (argparse shows their repr)
+POLARITY_NAMES = tuple(map(str, POLARITIES))
 #: ``--polarity`` of the commands that build both: one polarity, or ``both``
-POLARITY_CHOICES = (*POLARITIES, "both")
+POLARITY_CHOICES = (*POLARITY_NAMES, "both")
 
 
 def polarities_arg(value: str) -> tuple[Polarity, ...]:

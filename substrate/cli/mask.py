@@ -15,11 +15,12 @@ from typing import Any
 
 from ..io import sha256_file
 from ..model.design import load_design
-from ..model.polarity import POLARITIES, Polarity
+from ..model.polarity import Polarity
 from ..pipeline import BuildContext, BuildOptions, claim_out_dir, write_manifest
 from ..pipeline.stages import stage_mask, stage_reflectance
 from .common import (
     EXIT_OK,
+    POLARITY_NAMES,
     add_mask_args,
     add_reflectance_args,
     mask_options,
@@ -35,7 +36,7 @@ def register(sub: Any) -> None:
                        description=__doc__.split("\n\n")[1].replace("\n", " "))
     p.add_argument("--design", type=Path, required=True, metavar="FILE",
                    help="a build's manifest.json (or a design file)")
-    p.add_argument("--polarity", choices=POLARITIES[::-1], default=Polarity.SUBSTRATE,
+    p.add_argument("--polarity", choices=POLARITY_NAMES[::-1], default="substrate",
                    help="the part the mask is laid on (default: the substrate)")
     add_mask_args(p)
     add_reflectance_args(p)

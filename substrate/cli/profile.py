@@ -15,8 +15,8 @@ from ..export.profiles import (
     reference_profile,
     write_reference_csv,
 )
-from ..model.polarity import POLARITIES, Polarity
-from .common import EXIT_OK, add_design_args, design_from_args, manifest_path
+from ..model.polarity import Polarity
+from .common import EXIT_OK, POLARITY_NAMES, add_design_args, design_from_args, manifest_path
 
 
 def register(sub: Any) -> None:
@@ -46,7 +46,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--step-um", type=float, default=1.0, metavar="UM", help="sampling step (default 1)"
     )
-    p.add_argument("--polarity", choices=POLARITIES, help="default: the design's")
+    p.add_argument("--polarity", choices=POLARITY_NAMES, help="default: the design's")
     p.add_argument("--tip-radius-um", type=float, metavar="UM", help="add the trace of this stylus")
     p.add_argument("--out", type=Path, metavar="FILE.csv", help="output file (default: stdout)")
     p.set_defaults(func=run)
