@@ -13,6 +13,7 @@ import pytest
 from PIL import Image
 from scipy.spatial import cKDTree
 
+from registration.mask import MaskOptions
 from substrate import preset
 from substrate.cli import main
 from substrate.errors import ReflectanceError
@@ -159,7 +160,7 @@ def test_tiff_holds_the_right_sample_everywhere_on_the_sheet(film_run):
         clear = np.asarray(im, dtype=bool)
     # the film samples, recomputed by the package for the same options
     job = prepare(d, ReflectanceOptions(source=man["reflectance"]["film"]["source"]["file"]),
-                  toner_side="down", scale_x=1.003, scale_y=0.997)
+                  MaskOptions(toner_side="down", scale_x=1.003, scale_y=0.997))
     fs = job.compose()
     # every 7th pixel along a few rows and columns spanning the sheet
     rows = np.r_[np.arange(150, clear.shape[0] - 150, 97)]
