@@ -30,12 +30,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
 from ...model.design import Design, Tolerances
-from ...model.polarity import Polarity
+from ...model.polarity import POLARITIES, Polarity
 from ..scan import AreaMap
 from .areal_dimple import Features, fit_dimple
 from .areal_fit import apply_rigid, block_means, deep_regions, fit_rigid, positions, robust_plane
@@ -47,22 +47,26 @@ from .judging import _lighting_measure, quantity_reasons, settle_hint, summary_r
 from .lattice import cumulative_limit_um, local_pitches
 from .params import DEFAULTS, FIT, CheckOptions
 from .reference import PlateForm, fit_form
-from .result import CheckResult, DimpleResult, Section
+from .result import CheckResult, DimpleResult, PolarityChoice, Section
 
-__all__ = ["check_map"]
+__all__ = ["check_map", "MapFrame", "MAP_FRAMES"]
+
+#: the frame a map's x runs in: the part's, or the master's mirrored one (x -> W - x)
+MapFrame = Literal["part", "master"]
+MAP_FRAMES: tuple[MapFrame, ...] = get_args(MapFrame)
 
 class _Frame:
     """Map coordinates (mm) <-> part coordinates."""
 
-    def __init__(self, m: AreaMap, design: Design, origin: Any, map_frame: str) -> None:
+    def __init__(self, m: AreaMap, design: Design, origin: Any, map_frame: MapFrame) -> None:
         if origin is not None and not all(math.isfinite(float(v)) for v in origin):
             from ...errors import OptionError
 
             raise OptionError(f"origin=({origin[0]:g}, {origin[1]:g}) must be finite (mm)")
-        if map_frame not in ("part", "master"):
+        if map_frame not in MAP_FRAMES:
             from ...errors import OptionError
 
-            raise OptionError(f"map_frame={map_frame!r} must be part or master")
+            raise OptionError(f"map_frame={map_frame!r} must be {' or '.join(MAP_FRAMES)}")
         self.x0, self.y0 = (float(origin[0]), float(origin[1])) if origin else (m.x0_mm, m.y0_mm)
         self.dx, self.dy = m.dx_mm, m.dy_mm
         self.mirror = map_frame == "master"
@@ -114,17 +118,18 @@ def _rough_land(zc: np.ndarray, XY: np.ndarray) -> np.ndarray:
     return p
 
 
-def _polarity(r: np.ndarray, design: Design, polarity: str) -> tuple[str, str]:
+def _polarity(r: np.ndarray, design: Design, polarity: PolarityChoice
+              ) -> tuple[Polarity, str]:
     """The polarity asked for, or the one the heights above the land say: caps rising
     from it (a master) or dimples below it."""
-    if polarity in ("master", "substrate"):
-        return polarity, "option"
+    if polarity in POLARITIES:
+        return Polarity(polarity), "option"
     h = design.cap.sag_mm
     up = int(np.sum(r > FIT.detect_depth_frac * h))
     down = int(np.sum(r < -FIT.detect_depth_frac * h))
     if up == down:
         return design.polarity, "design"
-    return ("master" if up > down else "substrate"), "detected"
+    return (Polarity.MASTER if up > down else Polarity.SUBSTRATE), "detected"
 
 
 def _coarse(m: AreaMap, fr: _Frame, a: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -440,9 +445,9 @@ def check_map(
     *,
     tol: Tolerances | None = None,
     opts: CheckOptions | None = None,
-    polarity: str = "auto",
+    polarity: PolarityChoice = "auto",
     origin: Any = None,
-    map_frame: str = "part",
+    map_frame: MapFrame = "part",
     progress: Callable[[str], None] | None = None,
 ) -> CheckResult:
     """Level the map on its land, find every whole dimple, fit each as a sphere, register
@@ -464,7 +469,7 @@ def check_map(
     zc, frac, XY, b = _coarse(m, fr, a)
     r0 = zc - _plane_at(_rough_land(zc, XY), XY[0], XY[1])
     pol, pol_src = _polarity(r0, design, polarity)
-    sign = Polarity(pol).sign
+    sign = pol.sign
     zl = -sign * r0
     plane, sig, n_land, u_b, u_m, form = _land_plane(zc, frac, XY, zl, design)
     zl = -sign * (zc - form(XY[0], XY[1]))
