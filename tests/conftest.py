@@ -1,10 +1,14 @@
 """Shared by every test: the cap formulas written out independently of the code under test
 (R = (d/2) / sin(t/2), h = R (1 - cos(t/2)), cap volume pi h^2 (3R - h) / 3), the command
-line run in a subprocess, and the small design and the package its stages build."""
+line run in a subprocess, the small design and the package its stages build, and one
+finished `substrate build` of a small plate that the build tests read or copy."""
 
+import fcntl
 import os
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from cap_oracle import cap
@@ -66,6 +70,40 @@ def package(tmp_path_factory):
     for fn in (stage_centers, stage_heightmaps, stage_spec_sheet):
         fn(ctx)
     return ctx
+
+
+#: the small plate of the build tests: 1 mm, 70 deg caps on 16 x 14 mm, no marks
+SMALL_BUILD_ARGS = ("--preset", "1.0mm", "--size", "16x14", "--margin", "4",
+                    "--fiducial-kind", "none")
+
+
+def _shared_root(tmp_path_factory) -> Path:
+    """A folder all the test processes of this run share: under pytest-xdist the parent of
+    each worker's temporary folder (made anew for every run), else this process's own."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+
+
+@pytest.fixture(scope="session")
+def small_build(tmp_path_factory) -> Path:
+    """The folder of ``substrate build SMALL_BUILD_ARGS`` (every format, both polarities),
+    built once a run: the first test process to ask builds it under a file lock, the others
+    wait and read it. Read it only; copy it (``small_build_copy``) to change anything."""
+    from substrate.cli import main
+
+    root = _shared_root(tmp_path_factory)
+    out = root / "small-build"
+    with open(root / "small-build.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file is closed
+        if not (out / "manifest.json").exists():
+            assert main(["build", *SMALL_BUILD_ARGS, "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture
+def small_build_copy(small_build, tmp_path) -> Path:
+    """A copy of ``small_build`` in this test's own folder (``tmp_path / "o"``), to change."""
+    return Path(shutil.copytree(small_build, tmp_path / "o"))
 
 
 #: render at 1270 dpi: >= 1200 dpi and exactly 50 px/mm, so a 50 mm page is 2500 px

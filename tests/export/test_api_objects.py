@@ -60,6 +60,7 @@ def _occ_facts(shape):
                 spheres=spheres, per_edge=per_edge)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("polarity", ["master", "substrate"])
 def test_cadquery_solid_is_valid_with_the_analytic_volume(coupon, polarity, analytic_cap,
                                                           read_step, tmp_path):

@@ -74,6 +74,7 @@ def test_2_materials_shrinkage_and_as_made_numbers(preset_sheet, analytic_cap):
     assert f"R {R:.4f} mm, sag {h * 1e3:.2f} um" in text
 
 
+@pytest.mark.slow
 def test_2_shrinkage_scales_the_as_made_numbers(tmp_path, analytic_cap):
     d = preset("1.0mm").replace(order={"shrinkage_pct": [0.6]})
     text, data = sheet_text(d, tmp_path)
@@ -175,6 +176,7 @@ def test_sheet_defects_of_the_old_sheet_are_gone(preset_sheet, analytic_cap):
     assert f"First dimple centre ({c0[0]:.4f}, {c0[1]:.4f})" in text  # the lattice phase
 
 
+@pytest.mark.slow
 def test_explicit_values_are_not_marked_default(tmp_path):
     d = preset("2.3mm").replace(order={"quantity": 40, "coating_metal": "silver",
                                        "mask": "chrome", "position_um": 7.0})

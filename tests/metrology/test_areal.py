@@ -118,6 +118,7 @@ def test_a_map_of_the_master_in_its_mirrored_frame(kit):
         assert np.min(np.hypot(*(drawn - (dd.x_mm, dd.y_mm)).T)) < 2e-3
 
 
+@pytest.mark.slow
 def test_the_cli_on_xyz_text_and_x3p_with_origin(kit, tmp_path, capsys):
     import SurfaceTopography as st
 

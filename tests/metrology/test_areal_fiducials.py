@@ -103,6 +103,7 @@ def test_without_marks_in_view_the_lattice_alone_registers(kit):
     assert r.pitch["translation_um"] == pytest.approx([50.0, -30.0], abs=1.5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("polarity", ["substrate", "master"])
 def test_f1_and_f4_tell_the_mirrored_frame(kit, polarity):
     """A strip up the left edge holding F1 and F4, written in the master's mirrored file
@@ -123,6 +124,7 @@ def test_f1_and_f4_tell_the_mirrored_frame(kit, polarity):
     assert _placed_right(r)[0]
 
 
+@pytest.mark.slow
 def test_a_defect_is_named_at_its_own_site_in_a_shifted_map(kit, tmp_path, capsys):
     m, sites = _corner(kit, sag_defect=3.0)
     r = check_map(m, preset("1.0mm"))

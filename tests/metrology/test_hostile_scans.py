@@ -184,6 +184,7 @@ def _mutations():
                      st.sampled_from(["crop", "flip", "garbage", "lines"]), st.integers(0, 2**31))
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=timedelta(seconds=60),
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(_mutations())

@@ -53,6 +53,7 @@ def _check_gap(res, gap):
     assert (miss[0].x_mm, miss[0].y_mm) == pytest.approx(tuple(gap), abs=0.01)
 
 
+@pytest.mark.slow
 def test_a_gwyddion_ascii_export_is_read_and_checked(field, tmp_path):
     z, (x0, y0), gap = field
     p = write_gwyddion(tmp_path / "map.txt", z, PX)

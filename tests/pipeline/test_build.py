@@ -45,11 +45,10 @@ def test_failed_build_leaves_no_partial_file(tmp_path, monkeypatch):
 
 
 @pytest.mark.slow
-def test_cli_build_writes_manifest_roles(tmp_path, run_cli, analytic_cap):
-    out = tmp_path / "o"
-    r = run_cli("build", "--preset", "1.0mm", "--size", "14x13", "--fiducial-kind", "none",
-                "--out", str(out))
-    assert r.returncode == 0, r.stderr
+def test_cli_build_writes_manifest_roles(small_build, analytic_cap):
+    """On the run's shared command-line build of a small 1.0 mm plate (tests/conftest.py);
+    `python -m substrate build` in a subprocess is run by tests/cli/test_build_command.py."""
+    out = small_build
     man = json.loads((out / "manifest.json").read_text())
     for role in ("master_step", "master_stl", "substrate_step", "substrate_stl",
                  "dimple_centers_csv"):

@@ -23,6 +23,7 @@ from substrate import Design, DesignError, OptionError, SubstrateError, preset
 from substrate.cli import main
 from substrate.pipeline import BuildOptions
 
+#: the plate of the shared build, ``small_build`` (tests/conftest.py: SMALL_BUILD_ARGS)
 SMALL = ("--preset", "1.0mm", "--size", "16x14", "--margin", "4", "--fiducial-kind", "none")
 #: a call that must refuse takes at most this long (it refuses before allocating)
 QUICK_S = 20.0
@@ -85,9 +86,10 @@ def test_design_save_refuses_a_device(tmp_path):
 
 
 # -- the folder equals its manifest ---------------------------------------------------------
-def test_force_with_fewer_formats_and_another_design_leaves_only_the_new_files(tmp_path, capsys):
-    out = tmp_path / "o"
-    assert run(capsys, "build", *SMALL, "--out", str(out))[0] == 0
+@pytest.mark.slow
+def test_force_with_fewer_formats_and_another_design_leaves_only_the_new_files(
+        small_build_copy, capsys):
+    out = small_build_copy  # a finished build of SMALL with every format
     assert run(capsys, "build", *SMALL, "--out", str(out), "--force", "--formats", "step",
                "--polarity", "substrate")[0] == 0
     man = folder_equals_manifest(out)
@@ -98,11 +100,10 @@ def test_force_with_fewer_formats_and_another_design_leaves_only_the_new_files(t
     assert all(a["path"].startswith("other_") for a in man["artifacts"].values())
 
 
-def test_mask_force_without_gds_removes_the_old_gds(tmp_path, capsys):
-    build = tmp_path / "b"
-    assert run(capsys, "build", *SMALL, "--out", str(build), "--formats", "step")[0] == 0
+@pytest.mark.slow
+def test_mask_force_without_gds_removes_the_old_gds(small_build, tmp_path, capsys):
     out = tmp_path / "m"
-    m = str(build / "manifest.json")
+    m = str(small_build / "manifest.json")  # the design is read from a build's manifest
     assert run(capsys, "mask", "--design", m, "--gds", "--out", str(out))[0] == 0
     assert any(p.suffix == ".gds" for p in out.iterdir())
     assert run(capsys, "mask", "--design", m, "--out", str(out), "--force")[0] == 0
@@ -144,11 +145,11 @@ def test_every_check_runs_before_the_first_file(tmp_path, capsys, argv, needle):
     assert not out.exists() or not any(out.iterdir())
 
 
-def test_force_keeps_what_only_looks_like_a_temporary(tmp_path, capsys):
+@pytest.mark.slow
+def test_force_keeps_what_only_looks_like_a_temporary(small_build_copy, capsys):
     """Temporaries a killed write left are removed from the build journal's record of them
     (tests/robustness/test_issue19.py); files and folders merely named like one are not."""
-    out = tmp_path / "o"
-    assert run(capsys, "build", *SMALL, "--out", str(out), "--formats", "step")[0] == 0
+    out = small_build_copy  # a finished build of SMALL: --force may remove all its files
     (out / ".x_mask.gds.k2j3.part").write_bytes(b"not ours")
     (out / ".stale.part").mkdir()
     code, _, err = run(capsys, "build", *SMALL, "--out", str(out), "--formats", "step",
@@ -180,6 +181,7 @@ def test_gds_is_written_through_a_temporary_beside_it(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []  # and the temporary is gone
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_the_preview_exits_130_and_leaves_no_temporary(tmp_path):
     out = tmp_path / "o"
     p = subprocess.Popen([sys.executable, "-m", "substrate", "build", *SMALL, "--out", str(out),
@@ -327,12 +329,14 @@ def test_no_space_left_leaves_no_temporary_and_no_manifest(tmp_path, monkeypatch
     assert "manifest.json" not in left and not [n for n in left if n.endswith(".part")]
 
 
+@pytest.mark.slow
 def test_large_pitch_builds_without_blaming_an_option_nobody_gave(tmp_path, capsys):
     code, _, err = run(capsys, "build", "--preset", "1.0mm", "--pitch", "20", "--out",
                        str(tmp_path / "o"), "--formats", "step", "--polarity", "master")
     assert code == 0 and "coarsened" in err and "heightmap-pixel-um" not in err
 
 
+@pytest.mark.slow
 def test_a_build_writes_no_cache_into_home(tmp_path):
     home = tmp_path / "home"
     home.mkdir()
@@ -360,6 +364,7 @@ FIELDS = ["dimple_diameter_mm", "subtended_angle_deg", "pitch_mm", "land_mm", "p
           "pin_diameter_mm", "name"]
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(changes=st.dictionaries(st.sampled_from(FIELDS), NASTY, min_size=1, max_size=3))
 def test_random_design_values_are_a_design_or_one_design_error(changes):

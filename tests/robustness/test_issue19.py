@@ -25,6 +25,7 @@ from substrate.metrology.scan import budget as scan_budget
 from substrate.pipeline import claim_out_dir
 
 ROOT = Path(__file__).resolve().parents[2]
+#: the plate of the shared build, ``small_build`` (tests/conftest.py: SMALL_BUILD_ARGS)
 SMALL = ("--preset", "1.0mm", "--size", "16x14", "--margin", "4", "--fiducial-kind", "none")
 
 
@@ -110,10 +111,8 @@ def test_force_removes_what_a_killed_build_wrote_and_only_that(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_changed_file_of_a_build_is_kept(tmp_path, capsys):
-    out = tmp_path / "o"
-    assert main(["build", *SMALL, "--out", str(out), "--formats", "step",
-                 "--polarity", "master"]) == 0
+def test_a_changed_file_of_a_build_is_kept(small_build_copy, capsys):
+    out = small_build_copy  # a finished build of SMALL (every format: --force may remove them)
     man = json.loads((out / "manifest.json").read_text())
     victim = out / man["artifacts"]["dimple_centers_csv"]["path"]
     victim.write_text("edited by hand\n")  # no longer what the manifest says
@@ -245,6 +244,7 @@ def test_surfacetopography_failures_carry_no_internal_text(tmp_path):
     assert "CannotDetectFileFormat" not in str(e.value) and "Reader" not in str(e.value)
 
 
+@pytest.mark.slow
 def test_a_librarys_log_lines_do_not_reach_the_user(tmp_path):
     """The whole command in a child (its own logging): SurfaceTopography's igor2 reader,
     trying this file, logs an ERROR carrying 1.5 kB of the file's bytes; the user sees only

@@ -18,6 +18,7 @@ def design_file(tmp_path_factory):
     return sc.coupon("1.0mm").save(tmp_path_factory.mktemp("design") / "coupon.toml")
 
 
+@pytest.mark.slow
 def test_the_displaced_dimple_fails_and_the_others_pass(design_file, tmp_path):
     f = sc.facts(sc.coupon("1.0mm"))
     case = cs.random_map(np.random.default_rng(1001216507), f, "029-map-displaced",
