@@ -24,6 +24,7 @@ def sheets(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["1.0mm", "2.3mm"])
 def test_no_text_overlaps_and_no_line_crosses_a_number(sheets, name, pdf_layout):
     path, _ = sheets[name]
@@ -56,6 +57,7 @@ def test_the_layout_checks_catch_a_collision_and_a_crossed_number(tmp_path, pdf_
     assert not any("clear" in f for f in faults)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["1.0mm", "2.3mm"])
 def test_nothing_is_cut_short(sheets, name):
     path, data = sheets[name]
@@ -71,6 +73,7 @@ def test_nothing_is_cut_short(sheets, name):
     assert data["order"]["governing"].replace(" ", "") in flat
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["1.0mm", "2.3mm"])
 def test_every_sheet_reference_names_the_sheet_its_table_is_on(sheets, name):
     """The page references come from the layout: the sheet whose header opens the order,
@@ -94,6 +97,7 @@ def test_every_sheet_reference_names_the_sheet_its_table_is_on(sheets, name):
     assert f"the order (sheet {first['order']}) has the rest" in flat
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["1.0mm", "2.3mm"])
 def test_the_drawing_carries_what_a_vendor_reads(sheets, name, pdf_layout):
     """Origin and axes, datums A B C in frames, scale, projection, section line, thickness,
@@ -164,6 +168,7 @@ def test_the_sheets_of_coupons_wafers_a_panel_and_a4_keep_their_layout(tmp_path,
         assert want in flat
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["1.0mm", "2.3mm"])
 def test_no_sheet_is_a_near_empty_continuation(sheets, name):
     """Each sheet carries more than a stray row of the one before it (page 1 of the default

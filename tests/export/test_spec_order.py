@@ -58,6 +58,7 @@ def preset_sheet(preset_pdf):
     return d, pdf_text(path), data
 
 
+@pytest.mark.slow
 def test_1_deliverable_quantity_and_generation(preset_sheet):
     d, text, data = preset_sheet
     assert "moulded substrate with its reflective coating" in text
@@ -66,6 +67,7 @@ def test_1_deliverable_quantity_and_generation(preset_sheet):
     assert "the deliverable as delivered, after coating" in text
 
 
+@pytest.mark.slow
 def test_2_materials_shrinkage_and_as_made_numbers(preset_sheet, analytic_cap):
     d, text, data = preset_sheet
     R, h, _ = analytic_cap(d.dimple_diameter_mm)
@@ -87,6 +89,7 @@ def test_2_shrinkage_scales_the_as_made_numbers(tmp_path, analytic_cap):
     assert "0.6 %; linear, isotropic" in text and "0.6 % (default)" not in text
 
 
+@pytest.mark.slow
 def test_3_coating_is_specified_and_the_mirror_focal_length_given(preset_sheet, analytic_cap):
     d, text, data = preset_sheet
     R, _, _ = analytic_cap(d.dimple_diameter_mm)
@@ -96,6 +99,7 @@ def test_3_coating_is_specified_and_the_mirror_focal_length_given(preset_sheet, 
         assert s in text, s
 
 
+@pytest.mark.slow
 def test_4_position_tolerances_against_the_registration_budget(preset_sheet):
     d, text, data = preset_sheet
     b = budget_um(d.dimple_diameter_mm)
@@ -109,6 +113,7 @@ def test_4_position_tolerances_against_the_registration_budget(preset_sheet):
     assert data["order"]["position"]["rotation_deg"] > 0
 
 
+@pytest.mark.slow
 def test_5_6_surface_rim_and_land(preset_sheet):
     d, text, data = preset_sheet
     land_um = (d.pitch_mm - d.dimple_diameter_mm) * 1e3
@@ -119,6 +124,7 @@ def test_5_6_surface_rim_and_land(preset_sheet):
         assert s in text, s
 
 
+@pytest.mark.slow
 def test_7_plate_tolerances_datums_and_orientation(preset_sheet):
     d, text, data = preset_sheet
     for s in ("50 x 50 mm +/- 0.1 mm", "2 mm +/- 0.1 mm", "<= 50 um", "chamfer 0.3 mm x 45 deg",
@@ -129,6 +135,7 @@ def test_7_plate_tolerances_datums_and_orientation(preset_sheet):
         assert s in text, s
 
 
+@pytest.mark.slow
 def test_8_fiducials_height_line_widths_and_tolerances(preset_sheet):
     d, text, data = preset_sheet
     s = d.fiducial_size_mm
@@ -138,6 +145,7 @@ def test_8_fiducials_height_line_widths_and_tolerances(preset_sheet):
     assert "Line widths +/- 5 um" in text and "within 2 um of nominal" in text
 
 
+@pytest.mark.slow
 def test_9_10_governing_file_and_acceptance(preset_sheet):
     d, text, data = preset_sheet
     assert "The surface is governed by the STEP files" in text
@@ -151,6 +159,7 @@ def test_9_10_governing_file_and_acceptance(preset_sheet):
     assert f"row_x: at least 5 of the {n} whole dimples it crosses" in text and "5 of 5" in text
 
 
+@pytest.mark.slow
 def test_11_12_mask_revision_title_block_cleanliness(preset_sheet):
     d, text, data = preset_sheet
     assert "not part of this order" in text and "no mask GDSII in this build" in text
@@ -163,6 +172,7 @@ def test_11_12_mask_revision_title_block_cleanliness(preset_sheet):
         assert s in text, s
 
 
+@pytest.mark.slow
 def test_sheet_defects_of_the_old_sheet_are_gone(preset_sheet, analytic_cap):
     d, text, data = preset_sheet
     assert "Plate (array size)" not in text
@@ -232,6 +242,7 @@ def _route_page_faults(path, pdf_layout) -> list[str]:
     return out
 
 
+@pytest.mark.slow
 def test_route_page_of_the_presets_keeps_its_layout(preset_pdf, preset_sheet, pdf_layout):
     d, path, data = preset_pdf
     assert _route_page_faults(path, pdf_layout) == []

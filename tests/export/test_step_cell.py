@@ -41,7 +41,7 @@ def _instance_origins(path):
     return np.array(out)
 
 
-@pytest.mark.parametrize("kind", ["none", "cross"])
+@pytest.mark.parametrize("kind", ["none", pytest.param("cross", marks=pytest.mark.slow)])
 def test_instanced_master_is_the_plate_and_one_cap_per_site(tmp_path, read_step, hex_centres,
                                                      small_design, kind, cap):
     d = small_design(fiducial_kind=kind, **({} if kind == "none" else

@@ -127,6 +127,7 @@ def grey_runs(phong_ptm):
     return d, out
 
 
+@pytest.mark.slow
 def test_ideal_grayscale_film_reproduces_the_function(grey_runs):
     d, runs = grey_runs
     _, sim, s = runs[6]
@@ -156,6 +157,7 @@ def test_no_flashes_on_a_capture_with_shadows(gen, shadow_ptm):
     assert s["rms_mean"] < 0.06 and s_free["rms_mean"] < s["rms_mean"]
 
 
+@pytest.mark.slow
 def test_one_dimple_map_matches_the_sheet_simulation(grey_runs):
     """Seed Fig. 10: the dimple under each of its own sample directions, its film at sample
     resolution; the reduced film reproduces that dimple's function closely."""
