@@ -25,19 +25,26 @@ from substrate.pipeline import BuildOptions
 
 #: the plate of the shared build, ``small_build`` (tests/conftest.py: SMALL_BUILD_ARGS)
 SMALL = ("--preset", "1.0mm", "--size", "16x14", "--margin", "4", "--fiducial-kind", "none")
-#: a call that must refuse takes at most this long (it refuses before allocating)
-QUICK_S = 20.0
+#: a call that must refuse does so before allocating: it may not raise the process's peak
+#: resident memory by more than this (a memory bound, not a clock: unit tests time nothing)
+REFUSAL_PEAK_MB = 512
+
+
+def _peak_mb() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB on Linux
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
-    t0 = time.perf_counter()
+    peak = _peak_mb()
     code = main(list(argv))
-    took = time.perf_counter() - t0
+    grew = _peak_mb() - peak
     out, err = capsys.readouterr()
     assert "Traceback" not in err
     assert code in (0, 1, 2, 3, 130)
     if code == 2:
-        assert took < QUICK_S, f"refusing took {took:.1f} s"
+        assert grew < REFUSAL_PEAK_MB, f"refusing raised the peak memory by {grew:.0f} MB"
         lines = [ln for ln in err.splitlines() if ln.startswith("substrate:")]
         assert len(lines) == 1 and len(lines[0]) < 400, err[-600:]
     return code, out, err
