@@ -69,6 +69,7 @@ def test_cli_optics_text_and_errors(capsys):
     assert err.count("\n") == 1 and "thickness_mm" in err
 
 
+@pytest.mark.slow
 def test_plot_echo_writes_png(tmp_path):
     p = plot_echo(preset("1.0mm"), tmp_path / "e.png", Film(thickness_mm=0.05))
     assert p.read_bytes()[:4] == b"\x89PNG"

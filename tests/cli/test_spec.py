@@ -5,6 +5,7 @@ import json
 import pytest
 
 
+@pytest.mark.slow
 def test_spec_json_keys(run_cli, analytic_cap):
     r = run_cli("spec", "--preset", "1.0mm", "--json")
     assert r.returncode == 0

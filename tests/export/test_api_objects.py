@@ -159,6 +159,7 @@ def _docs_blocks() -> list[str]:
     return re.findall(r"^```python\n(.*?)^```", text, flags=re.S | re.M)
 
 
+@pytest.mark.slow
 def test_docs_example_adds_mounting_holes_and_exports_step(tmp_path, monkeypatch, read_step,
                                                            analytic_cap):
     blocks = _docs_blocks()

@@ -96,6 +96,7 @@ def test_preset_step_has_fiducials_and_unchanged_dimples(tmp_path, polarity, rea
     assert m.is_watertight and m.is_winding_consistent
 
 
+@pytest.mark.slow
 def test_master_is_the_mirror_of_the_substrate(tmp_path, load_stl):
     """A cast mirrors: the master's files are mirrored (x -> W - x) so that the substrate cast
     from it, turned face up, is in part coordinates. The key mark F4, which no mirror maps

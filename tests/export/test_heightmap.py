@@ -132,6 +132,7 @@ def _independent_marks(fids, x, y, w_mm, mirrored, eps=0.0):
     return inside
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("polarity", ["master", "substrate"])
 def test_heightmap_carries_the_fiducials_and_verniers(tmp_path, polarity, cap):
     from PIL import Image

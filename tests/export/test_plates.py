@@ -84,10 +84,11 @@ def test_the_plates_hold_dimples_and_the_analytic_areas():
         assert d.plate_outline.area == pytest.approx(_area(name), rel=1e-12)
 
 
-# every outline as a master in the fast subset; the substrates (the same faces, the caps cut
-# in) in the full run only
+# the insert (arcs and a flat) as a master in the fast subset; the other outlines and the
+# substrates (the same faces, the caps cut in) in the full run only (2 to 5 s each)
 @pytest.mark.parametrize("polarity", ["master", pytest.param("substrate", marks=pytest.mark.slow)])
-@pytest.mark.parametrize("name", sorted(PLATES))
+@pytest.mark.parametrize("name", [n if n == "insert" else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in sorted(PLATES)])
 def test_step_of_each_outline_is_one_valid_solid_of_the_analytic_volume(tmp_path, name, polarity,
                                                                         read_step):
     d = plate(name)

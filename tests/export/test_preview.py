@@ -49,6 +49,7 @@ def test_scale_is_exact_along_x(tmp_path, small_design):
     assert uv[0, 1] == pytest.approx(uv[1, 1], abs=1e-6)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("polarity,brighter", [("master", "upper_left"),
                                                ("substrate", "lower_right")])
 def test_light_from_the_upper_left_shows_convex_as_convex(tmp_path, small_design, polarity,

@@ -120,6 +120,7 @@ def test_tip_dilation_offsets_arcs_by_the_tip_radius():
     assert tr[x < 0] == pytest.approx(0.0) and tip_dilate(x, z, 0.0) == pytest.approx(z)
 
 
+@pytest.mark.slow
 def test_csv_has_header_lines_and_reads_back_as_a_scan(tmp_path):
     d = small()
     line = lattice_line(d, "row_60")

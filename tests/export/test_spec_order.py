@@ -197,6 +197,7 @@ def test_explicit_values_are_not_marked_default(tmp_path):
     assert "chrome-on-glass mask" in text
 
 
+@pytest.mark.slow
 def test_acceptance_names_the_deliverables_reference_profiles():
     d = preset("1.0mm")
     fake = {r: {"path": f"{r}.csv", "bytes": 1, "sha256": "0", "description": "", "polarity": p}

@@ -37,6 +37,7 @@ def pdf_text(path: Path) -> str:
     return "\n".join(page.extract_text() for page in PdfReader(path).pages)
 
 
+@pytest.mark.slow
 def test_spec_sheet_pdf_has_the_derived_numbers(package, expected_numbers, small_design):
     pdf = package.out_dir / package.artifacts["spec_sheet_pdf"]["path"]
     text = pdf_text(pdf)
@@ -80,6 +81,7 @@ def test_spec_sheet_json_carries_the_same_numbers(package, small_design, cap, he
     assert [f["id"] for f in js["fiducials"]] == ["F1", "F2"]
 
 
+@pytest.mark.slow
 def test_spec_sheet_pdf_renders_and_repeats_exactly(package, tmp_path):
     import pypdfium2 as pdfium
 
@@ -98,6 +100,7 @@ def test_spec_sheet_pdf_renders_and_repeats_exactly(package, tmp_path):
     assert again.read_bytes() == pdf.read_bytes()
 
 
+@pytest.mark.slow
 def test_the_sheet_of_a_package_with_its_files_keeps_its_layout(package, pdf_layout):
     pytest.importorskip("pdfplumber")
     pdf = package.out_dir / package.artifacts["spec_sheet_pdf"]["path"]

@@ -9,6 +9,7 @@ from substrate import preset
 from substrate.export.step import write_step
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("polarity", ["master", "substrate"])
 def test_step_reloads_as_one_valid_closed_solid(tmp_path, case, polarity, cad_design, read_step,
                                                 analytic_cap, file_centers):

@@ -94,6 +94,7 @@ def test_defects_in_a_field_are_decided_and_placed(kit):
     assert f"({shallow.x_mm:.3f}, {shallow.y_mm:.3f})" in text
 
 
+@pytest.mark.slow
 def test_a_missing_dimple_fails_and_partial_ones_do_not_count(kit):
     m, sites, _ = _field(kit, "1.0mm", drop=(10,))
     r = check_map(m, preset("1.0mm"))
@@ -149,6 +150,7 @@ def test_the_cli_on_xyz_text_and_x3p_with_origin(kit, tmp_path, capsys):
         assert np.min(np.hypot(*(drawn - (dd["x_mm"], dd["y_mm"])).T)) < 3e-3
 
 
+@pytest.mark.slow
 def test_a_row_between_two_lattice_rows_no_longer_hides_the_field(kit, tmp_path, capsys):
     """The middle row of this map lies between lattice rows: as a line it crosses no whole
     dimple; the map itself holds them all."""

@@ -70,6 +70,7 @@ def _placed_right(r, shift=(0.0, 0.0), tol=0.004):
     return err.max() < tol, err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("polarity", ["substrate", "master"])
 def test_the_mark_fixes_a_translation_beyond_half_a_pitch(kit, polarity):
     m, sites = _corner(kit, polarity=polarity)
@@ -140,6 +141,7 @@ def test_a_defect_is_named_at_its_own_site_in_a_shifted_map(kit, tmp_path, capsy
     assert code == 1 and res["fiducials"]["found"][0]["id"] == "F1"
 
 
+@pytest.mark.slow
 def test_marks_and_lattice_that_disagree_leave_the_part_undecided(kit):
     """The whole field drawn 25 um off the marks (a field misplaced on the plate): each
     dimple sits well on the fitted lattice, but the marks say the field is elsewhere."""
@@ -151,6 +153,7 @@ def test_marks_and_lattice_that_disagree_leave_the_part_undecided(kit):
     assert any("from where the fiducial marks put it" in x for x in r.reasons)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("polarity", ["substrate", "master"])
 def test_marks_beside_the_large_design_and_dot_marks(kit, polarity):
     """2.3 mm caps (their sag far deeper than the marks; coarse blocks of 57 um on arms of

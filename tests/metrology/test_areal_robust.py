@@ -36,6 +36,7 @@ def _truth_ok(r, sites, R):
             assert d.quantities["radius_mm"].value == pytest.approx(R, rel=2e-3)
 
 
+@pytest.mark.slow
 def test_an_unmeasured_band_through_a_row_of_dimples(kit):
     def band(z):
         z[:, 400:420] = np.nan  # 160 um of rows lost, across the dimples of one row
@@ -82,6 +83,7 @@ def test_a_map_over_the_plate_edge(kit, beyond):
         assert any("deeper than any dimple" in s["reason"] for s in r.skipped)
 
 
+@pytest.mark.slow
 def test_a_round_plate_edge_and_a_keep_out(kit):
     d = preset("1.0mm").replace(
         outline={"shape": "round", "diameter_mm": 40},

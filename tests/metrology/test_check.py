@@ -336,6 +336,7 @@ def test_scans_of_a_built_design(kit, polarity, tmp_path, capsys):
 
 
 # -- output -----------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_json_schema_and_report_png(kit, design_file, tmp_path, capsys):
     import matplotlib.image as mpimg
 

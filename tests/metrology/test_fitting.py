@@ -42,6 +42,7 @@ def test_circle_fits_recover_the_arc_despite_outliers():
     assert kasa(x[:2], z[:2]) is None
 
 
+@pytest.mark.slow
 def test_circle_fit_covariance_matches_the_scatter_of_repeated_fits():
     """The fit's covariance against the spread of 300 fits of noisy copies (white noise)."""
     x = np.linspace(X0 - 0.4, X0 + 0.4, 401)

@@ -38,6 +38,7 @@ def test_nothing_checked_is_no_verdict_and_writes_nothing(kit, design_file, tmp_
     assert code == 2 and "verdict NONE" in out and "FAIL" not in out
 
 
+@pytest.mark.slow
 def test_every_result_gets_its_report_and_partial_rows_say_so(kit, design_file, tmp_path,
                                                                capsys):
     from substrate.metrology.check import check_scan

@@ -7,6 +7,7 @@ the registration's U must cover the true distance (zero) about 95 % of the time.
 import math
 
 import numpy as np
+import pytest
 from scipy import stats
 
 from substrate import preset
@@ -20,6 +21,7 @@ def test_the_plane_coverage_factor_is_chi_squared_of_two_degrees():
     assert math.isclose(K_PLANE, math.sqrt(stats.chi2.ppf(p, 2)), rel_tol=1e-9)
 
 
+@pytest.mark.slow
 def test_a_maps_position_u_covers_centres_drawn_about_their_sites():
     d = preset("1.0mm")
     sites = d.lattice.centers

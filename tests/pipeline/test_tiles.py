@@ -223,6 +223,7 @@ def plan_dir(tmp_path, run_cli):
     return out
 
 
+@pytest.mark.slow
 def test_plan_only_writes_the_index_and_no_cad(plan_dir, plan):
     names = sorted(p.name for p in plan_dir.iterdir())
     assert names == ["jobs.txt", "sheet.toml", "tiles.csv", "tiles.json", "tiles_spec_sheet.pdf"]
@@ -236,6 +237,7 @@ def test_plan_only_writes_the_index_and_no_cad(plan_dir, plan):
     assert len(lines) == 6 and all(ln.endswith(f"--only {k}") for k, ln in enumerate(lines))
 
 
+@pytest.mark.slow
 def test_every_tile_carries_its_own_datums_and_the_set_sheet_states_the_join(plan_dir, plan,
                                                                              sheet):
     """Each tile's datum features are two dimples of its lowest row (tile 0 holds F1 but not
@@ -324,6 +326,7 @@ def test_touching_rims_are_refused_in_one_line(tmp_path, capsys):
     assert code == 2 and len(err) == 1 and "land_mm=0" in err[0]
 
 
+@pytest.mark.slow
 def test_another_plan_in_the_folder_is_refused(plan_dir, capsys):
     code, err = _exit(["tiles", "--preset", "1.0mm", "--size", "40x30", "--tile-size",
                        "30x16", "--out", str(plan_dir), "--plan-only"], capsys)

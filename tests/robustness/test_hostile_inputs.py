@@ -211,7 +211,8 @@ def test_ctrl_c_during_the_preview_exits_130_and_leaves_no_temporary(tmp_path):
 @pytest.mark.parametrize("argv,needle", [
     (("build", "--size", "1e4x1e4"), "dimples"),
     (("build", "--size", "1e6x1e6"), "size_mm width"),
-    (("build", "--size", "1500x1500", "--formats", "step"), "--allow-large"),
+    pytest.param(("build", "--size", "1500x1500", "--formats", "step"), "--allow-large",
+                 marks=pytest.mark.slow),  # sizes a 2 m plate's lattice first (2.4 s)
     (("spec", "--size", "1e6x1e6"), "size_mm width"),
     (("optics", "--size", "1e6x1e6"), "size_mm width"),
     (("calibration", "--sheet", "1e6x1e6"), "sheet"),
@@ -260,7 +261,8 @@ def _design_file(tmp_path: Path, **fields) -> Path:
     ({"pitch_mm": "1.5"}, "must be a number"),
     ({"pitch_mm": "1_05"}, "must be a number"),
     ({"pitch_mm": 10**300}, "pitch_mm"),
-    ({"size_mm": [20.0] * 16_000_000}, "too large for a design file"),
+    pytest.param({"size_mm": [20.0] * 16_000_000}, "too large for a design file",
+                 marks=pytest.mark.slow),  # writes a 16-million-number file first (4 s)
 ])
 def test_design_values_the_validator_used_to_let_through(tmp_path, capsys, fields, needle):
     if fields.get("size_mm", 0) is None:
@@ -395,6 +397,7 @@ ARGS = st.lists(st.sampled_from(
      "-5", "99999"]), max_size=8)
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(command=st.sampled_from(["spec", "optics", "profile"]), argv=ARGS)

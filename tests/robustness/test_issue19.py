@@ -514,6 +514,7 @@ def test_tiles_locks_its_folder(tmp_path, capsys):
     assert code == 2 and "another tiles run" in line and not any(out.iterdir())
 
 
+@pytest.mark.slow
 def test_tiles_force_keeps_a_folder_no_tile_job_wrote(tmp_path, capsys):
     out = tmp_path / "t"
     assert main(_tiles_args(out)) == 0

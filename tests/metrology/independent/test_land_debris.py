@@ -20,6 +20,7 @@ def design_file(tmp_path_factory):
     return sc.coupon("1.0mm").save(tmp_path_factory.mktemp("design") / "coupon.toml")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("polarity", ["substrate", "master"])
 def test_debris_on_the_land_fails_the_part(polarity, design_file, tmp_path):
     f = sc.facts(sc.coupon("1.0mm"))

@@ -21,6 +21,7 @@ def design_file(tmp_path_factory):
     return sc.coupon("1.0mm").save(tmp_path_factory.mktemp("design") / "coupon.toml")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(EDGE_CUT_MAPS))
 def test_a_wall_cut_by_the_map_edge_is_not_a_land_defect(name, design_file, tmp_path):
     f = sc.facts(sc.coupon("1.0mm"))

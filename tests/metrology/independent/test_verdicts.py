@@ -46,6 +46,7 @@ def _run(case, design_file, tmp_path):
     return right, why, res
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(LINES))
 def test_line_verdict(name, design_file, tmp_path):
     right, why, _ = _run(LINES[name], design_file, tmp_path)
@@ -91,6 +92,7 @@ def _reference_row(design_file, out, name):
     return sc.run_check_here(case, design_file)
 
 
+@pytest.mark.slow
 def test_reference_profile_passes(design_file, tmp_path):
     """A perfect full-row profile made by ``substrate profile`` passes."""
     code, res, text = _reference_row(design_file, tmp_path / "ref.csv", "reference row")
@@ -108,6 +110,7 @@ def test_reference_profile_50mm_row_passes(tmp_path):
     assert res is not None and res["verdict"] == "pass" and code == 0, text[-400:]
 
 
+@pytest.mark.slow
 def test_cap_on_apex_tilted_1deg(tmp_path):
     """Two 2.3 mm caps scanned through their apexes at a 1 deg tilt (a rotation), 2 um tip,
     5 nm noise: the form RMS the checker reports is <= 0.02 um and its apex offset <= 5 um."""
