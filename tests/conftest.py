@@ -6,6 +6,7 @@ finished `substrate build` of a small plate that the build tests read or copy.""
 import fcntl
 import os
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -181,3 +182,24 @@ def read_step():
     """``read_step(path)``: solids, validity, volume, spheres (radii and centres), faces and
     the number of faces on each edge (2 everywhere: closed), read back by OCC."""
     return _read_step
+
+
+_HANDLED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+@pytest.fixture(autouse=True)
+def _signal_handlers_unchanged():
+    """A test leaves the process's signal handlers and unraisable hook as it found them: a
+    handler left behind (Ctrl-C ignored or held) would make a later test of the interrupt
+    paths fail in its place, in whichever test process runs it next."""
+    before = {s: signal.getsignal(s) for s in _HANDLED}
+    hook = sys.unraisablehook
+    yield
+    after = {s: signal.getsignal(s) for s in _HANDLED}
+    changed = {signal.Signals(s).name: (before[s], after[s]) for s in _HANDLED
+               if after[s] is not before[s]}
+    for s in _HANDLED:
+        signal.signal(s, before[s])
+    left_hook = sys.unraisablehook is not hook
+    sys.unraisablehook = hook
+    assert not changed and not left_hook, f"left behind: {changed or 'sys.unraisablehook'}"

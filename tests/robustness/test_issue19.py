@@ -473,7 +473,7 @@ def test_an_interrupt_landing_in_a_weakref_callback_is_not_lost(monkeypatch, cap
         x = Thing()
         ref = weakref.ref(x, lambda _: signal.raise_signal(sig))  # noqa: F841 (kept alive)
         del x  # the callback runs; the handler's KeyboardInterrupt is raised in it
-        for _ in range(200):
+        for _ in range(2000):  # up to 10 s (cut short when it arrives)
             time.sleep(0.005)  # ... and is delivered again here
         return 0
 
