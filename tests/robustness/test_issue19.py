@@ -456,31 +456,42 @@ def test_an_interrupt_as_a_temporary_is_made_leaves_nothing(tmp_path, monkeypatc
     assert not list(out.glob(".*.part"))
 
 
+#: the command of the test below, run in a process of its own: a ``substrate spec`` whose
+#: run raises the signal inside a weak reference's callback
+_WEAKREF_SIGNAL = """
+import signal, sys, time, weakref
+from substrate.cli import main, spec
+
+sig = signal.Signals(int(sys.argv[1]))
+
+def run(args):
+    class Thing:
+        pass
+
+    x = Thing()
+    ref = weakref.ref(x, lambda _: signal.raise_signal(sig))  # kept alive
+    del x  # the callback runs; the handler's KeyboardInterrupt is raised in it
+    for _ in range(2000):  # up to 10 s (cut short when it arrives)
+        time.sleep(0.005)  # ... and is delivered again here
+    return 0
+
+spec.run = run
+sys.exit(main(["spec", "--preset", "1.0mm"]))
+"""
+
+
 @pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_an_interrupt_landing_in_a_weakref_callback_is_not_lost(monkeypatch, capsys, sig,
-                                                                 code):
+def test_an_interrupt_landing_in_a_weakref_callback_is_not_lost(sig, code):
     """A signal whose handler raises in a weak reference's callback (fiducial_plan's cache,
     at stage 1 of a 999-part panel) was printed as "Exception ignored in ..." with its
-    traceback, and the run went on. Here the signal is raised inside such a callback."""
-    import weakref
-
-    from substrate.cli import spec
-
-    def run(args):
-        class Thing:
-            pass
-
-        x = Thing()
-        ref = weakref.ref(x, lambda _: signal.raise_signal(sig))  # noqa: F841 (kept alive)
-        del x  # the callback runs; the handler's KeyboardInterrupt is raised in it
-        for _ in range(2000):  # up to 10 s (cut short when it arrives)
-            time.sleep(0.005)  # ... and is delivered again here
-        return 0
-
-    monkeypatch.setattr(spec, "run", run)
-    code_ = main(["spec", "--preset", "1.0mm"])
-    err = capsys.readouterr().err
-    assert code_ == code and "Exception ignored" not in err and "Traceback" not in err
+    traceback, and the run went on. Here the signal is raised inside such a callback, in a
+    command's own process, as a user's run is (run inside the test process, after some
+    hundreds of other tests, the SIGINT case came back 0 in two full CI runs, for a reason
+    of that process's state not found; alone it passes)."""
+    p = subprocess.run([sys.executable, "-c", _WEAKREF_SIGNAL, str(int(sig))],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == code, p.stderr[-600:]
+    assert "Exception ignored" not in p.stderr and "Traceback" not in p.stderr
 
 
 def test_a_killed_runs_cache_folder_is_swept(tmp_path):
