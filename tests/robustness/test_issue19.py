@@ -485,11 +485,12 @@ def test_an_interrupt_landing_in_a_weakref_callback_is_not_lost(sig, code):
     """A signal whose handler raises in a weak reference's callback (fiducial_plan's cache,
     at stage 1 of a 999-part panel) was printed as "Exception ignored in ..." with its
     traceback, and the run went on. Here the signal is raised inside such a callback, in a
-    command's own process, as a user's run is (run inside the test process, after some
-    hundreds of other tests, the SIGINT case came back 0 in two full CI runs, for a reason
-    of that process's state not found; alone it passes)."""
+    command's own process, as a user's run is."""
+    # Ctrl-C as in a foreground run: a suite started in the background (`... &`) hands its
+    # processes SIGINT ignored, which Python then keeps, and an ignored signal is no interrupt
     p = subprocess.run([sys.executable, "-c", _WEAKREF_SIGNAL, str(int(sig))],
-                       capture_output=True, text=True, timeout=120)
+                       capture_output=True, text=True, timeout=120,
+                       preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     assert p.returncode == code, p.stderr[-600:]
     assert "Exception ignored" not in p.stderr and "Traceback" not in p.stderr
 
