@@ -13,13 +13,9 @@ __all__ = ["machine_memory", "memory_share"]
 
 def machine_memory() -> int | None:
     """The machine's physical memory in bytes (``MemTotal``, else ``os.sysconf``), or None."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("MemTotal:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
+    total = _proc_bytes("/proc/meminfo", "MemTotal:")
+    if total is not None:
+        return total
     try:
         total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (ValueError, OSError, AttributeError):
@@ -29,14 +25,19 @@ def machine_memory() -> int | None:
 
 def _vm_size() -> int:
     """This process's address space in use (``VmSize``), 0 if unknown."""
+    return _proc_bytes("/proc/self/status", "VmSize:") or 0
+
+
+def _proc_bytes(path: str, key: str) -> int | None:
+    """The kB figure on the ``key`` line of a /proc file, in bytes; None if unreadable."""
     try:
-        with open("/proc/self/status", encoding="ascii") as fh:
+        with open(path, encoding="ascii") as fh:
             for line in fh:
-                if line.startswith("VmSize:"):
+                if line.startswith(key):
                     return int(line.split()[1]) * 1024
     except (OSError, ValueError, IndexError):
         pass
-    return 0
+    return None
 
 
 def memory_share(fraction: float, fallback_bytes: int) -> tuple[int, str]:
