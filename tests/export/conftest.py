@@ -257,3 +257,46 @@ def pdf_layout():
     digit, text off the page; also ``text_runs(page)`` and ``stroked_segments(page)``."""
     return SimpleNamespace(faults=layout_faults, text_runs=text_runs,
                            stroked_segments=stroked_segments)
+
+
+@pytest.fixture(scope="session")
+def open_pdf():
+    """``open_pdf(path)``: the PDF opened by pdfplumber once a test process, its pages parsed
+    on first reading and kept (a sheet's drawing takes seconds to parse; several tests read
+    the same sheet). Read it only; it is closed at the end of the run."""
+    import pdfplumber
+
+    docs: dict = {}
+
+    def get(path):
+        st = path.stat()
+        key = (str(path), st.st_mtime_ns, st.st_size)
+        if key not in docs:
+            docs[key] = pdfplumber.open(path)
+        return docs[key]
+
+    yield get
+    for doc in docs.values():
+        doc.close()
+
+
+@pytest.fixture(scope="session")
+def preset_sheet_pdf(tmp_path_factory):
+    """``preset_sheet_pdf(name)``: the spec sheet PDF of a preset with the fiducials a build
+    places on it, and its JSON numbers, ``(path, data)``; made once a test process and shared
+    by the layout and the order tests. Read them only."""
+    from registration.fiducials import place_fiducials
+
+    from substrate.export.spec_sheet import spec_data, write_spec_pdf
+
+    made: dict = {}
+
+    def get(name: str):
+        if name not in made:
+            d = preset(name)
+            data = spec_data(d, {}, fiducials=[f.to_dict() for f in place_fiducials(d)])
+            made[name] = (write_spec_pdf(d, data, tmp_path_factory.mktemp(name) / "s.pdf"),
+                          data)
+        return made[name]
+
+    return get

@@ -12,26 +12,19 @@ pdfplumber = pytest.importorskip("pdfplumber")
 
 
 @pytest.fixture(scope="module")
-def sheets(tmp_path_factory):
+def sheets(preset_sheet_pdf):
     """The spec sheets of both presets (with their fiducials) and their JSON numbers."""
-    from registration.fiducials import place_fiducials
-
-    out = {}
-    for name in ("1.0mm", "2.3mm"):
-        d = preset(name)
-        data = spec_data(d, {}, fiducials=[f.to_dict() for f in place_fiducials(d)])
-        out[name] = (write_spec_pdf(d, data, tmp_path_factory.mktemp(name) / "s.pdf"), data)
-    return out
+    return {name: preset_sheet_pdf(name) for name in ("1.0mm", "2.3mm")}
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["1.0mm", "2.3mm"])
-def test_no_text_overlaps_and_no_line_crosses_a_number(sheets, name, pdf_layout):
+def test_no_text_overlaps_and_no_line_crosses_a_number(sheets, name, pdf_layout, open_pdf):
     path, _ = sheets[name]
-    with pdfplumber.open(path) as pdf:
-        assert sum(len(pdf_layout.text_runs(p)) for p in pdf.pages) > 300  # it sees the text
-        assert len(pdf_layout.stroked_segments(pdf.pages[0])) > 100  # and the drawing's lines
-        assert pdf_layout.faults(path, pdf=pdf) == []
+    pdf = open_pdf(path)
+    assert sum(len(pdf_layout.text_runs(p)) for p in pdf.pages) > 300  # it sees the text
+    assert len(pdf_layout.stroked_segments(pdf.pages[0])) > 100  # and the drawing's lines
+    assert pdf_layout.faults(path, pdf=pdf) == []
 
 
 def test_the_layout_checks_catch_a_collision_and_a_crossed_number(tmp_path, pdf_layout):
@@ -59,10 +52,9 @@ def test_the_layout_checks_catch_a_collision_and_a_crossed_number(tmp_path, pdf_
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["1.0mm", "2.3mm"])
-def test_nothing_is_cut_short(sheets, name):
+def test_nothing_is_cut_short(sheets, name, open_pdf):
     path, data = sheets[name]
-    with pdfplumber.open(path) as pdf:
-        text = " ".join(" ".join(p.extract_text().split()) for p in pdf.pages)
+    text = " ".join(" ".join(p.extract_text().split()) for p in open_pdf(path).pages)
     assert "[...]" not in text and "..." not in text
     flat = text.replace(" ", "")
     order = data["order"]["values"]
@@ -75,12 +67,11 @@ def test_nothing_is_cut_short(sheets, name):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["1.0mm", "2.3mm"])
-def test_every_sheet_reference_names_the_sheet_its_table_is_on(sheets, name):
+def test_every_sheet_reference_names_the_sheet_its_table_is_on(sheets, name, open_pdf):
     """The page references come from the layout: the sheet whose header opens the order,
     the fiducial table's sheet, the acceptance section's sheet."""
     path, data = sheets[name]
-    with pdfplumber.open(path) as pdf:
-        texts = [p.extract_text() for p in pdf.pages]
+    texts = [p.extract_text() for p in open_pdf(path).pages]
     first = {k: next(i for i, t in enumerate(texts, 1) if mark in t) for k, mark in (
         ("order", "spec sheet, order"), ("fiducials", "Fiducials (mm): part coordinates"),
         ("acceptance", "10 Acceptance"), ("height_maps", "Which CAD form"),
@@ -99,15 +90,14 @@ def test_every_sheet_reference_names_the_sheet_its_table_is_on(sheets, name):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["1.0mm", "2.3mm"])
-def test_the_drawing_carries_what_a_vendor_reads(sheets, name, pdf_layout):
+def test_the_drawing_carries_what_a_vendor_reads(sheets, name, pdf_layout, open_pdf):
     """Origin and axes, datums A B C in frames, scale, projection, section line, thickness,
     status DRAFT on every sheet's title block, the whole sha256, no text under 7 pt."""
     path, data = sheets[name]
-    with pdfplumber.open(path) as pdf:
-        pages = list(pdf.pages)
-        texts = [p.extract_text() for p in pages]
-        sizes = {round(c["size"], 2) for p in pages for c in p.chars if c["upright"]}
-        p1 = {r["text"].strip() for r in pdf_layout.text_runs(pages[0])}
+    pages = list(open_pdf(path).pages)
+    texts = [p.extract_text() for p in pages]
+    sizes = {round(c["size"], 2) for p in pages for c in p.chars if c["upright"]}
+    p1 = {r["text"].strip() for r in pdf_layout.text_runs(pages[0])}
     assert min(sizes) >= 7.0 - 1e-6, sorted(sizes)[:5]
     for t in ("O (0, 0)", "x", "y", "A", "B", "C", "E", "t = 2 \u00b1 0.1", "1:1",
               "third angle", "General tolerances", "Date", "Checked", "Approved",

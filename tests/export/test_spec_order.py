@@ -20,19 +20,17 @@ def sheet_pdf(design, tmp_path):
     return write_spec_pdf(design, data, tmp_path / "s.pdf"), data
 
 
-def pdf_text(path) -> str:
-    with pdfplumber.open(path) as pdf:
-        text = " ".join(" ".join(p.extract_text().split()) for p in pdf.pages)
-        turned = "".join(c["text"] for p in pdf.pages for c in p.chars if not c["upright"])
+def pdf_text(pdf) -> str:
+    """The text of a pdfplumber document: its lines, then its turned characters."""
+    text = " ".join(" ".join(p.extract_text().split()) for p in pdf.pages)
+    turned = "".join(c["text"] for p in pdf.pages for c in p.chars if not c["upright"])
     return f"{text} {turned}"
 
 
 def sheet_text(design, tmp_path) -> tuple[str, dict]:
     path, data = sheet_pdf(design, tmp_path)
     with pdfplumber.open(path) as pdf:
-        text = " ".join(" ".join(p.extract_text().split()) for p in pdf.pages)
-        turned = "".join(c["text"] for p in pdf.pages for c in p.chars if not c["upright"])
-    return f"{text} {turned}", data
+        return pdf_text(pdf), data
 
 
 def budget_um(d_mm: float, theta_deg: float = 70.0, lighting_deg: float = 1.0) -> float:
@@ -46,16 +44,14 @@ def budget_um(d_mm: float, theta_deg: float = 70.0, lighting_deg: float = 1.0) -
 
 
 @pytest.fixture(scope="module", params=["1.0mm", "2.3mm"])
-def preset_pdf(request, tmp_path_factory):
-    d = preset(request.param)
-    path, data = sheet_pdf(d, tmp_path_factory.mktemp(request.param))
-    return d, path, data
+def preset_pdf(request, preset_sheet_pdf):
+    return (preset(request.param), *preset_sheet_pdf(request.param))
 
 
 @pytest.fixture(scope="module")
-def preset_sheet(preset_pdf):
+def preset_sheet(preset_pdf, open_pdf):
     d, path, data = preset_pdf
-    return d, pdf_text(path), data
+    return d, pdf_text(open_pdf(path)), data
 
 
 @pytest.mark.slow
@@ -213,40 +209,40 @@ def test_acceptance_names_the_deliverables_reference_profiles():
         "profile_reference_row_x.csv, profile_reference_row_60.csv")
 
 
-def _route_page_faults(path, pdf_layout) -> list[str]:
+def _route_page_faults(pdf, pdf_layout) -> list[str]:
     """Overlapping text runs and stroked lines through a run with a digit, on the route page
     only (checked here with a box test and points sampled along each line)."""
-    with pdfplumber.open(path) as pdf:
-        # page 1 is the drawing; the route page follows the order page
-        (page,) = [p for p in pdf.pages[1:] if "route and tool" in (p.extract_text() or "")]
-        runs = pdf_layout.text_runs(page)
-        segs = pdf_layout.stroked_segments(page)
-        out = []
-        for i, a in enumerate(runs):
-            for b in runs[i + 1:]:
-                ax0, at, ax1, ab = a["box"]
-                bx0, bt, bx1, bb = b["box"]
-                if min(ax1, bx1) - max(ax0, bx0) > 0.15 and min(ab, bb) - max(at, bt) > 0.15:
-                    out.append(f"{a['text']!r} overlaps {b['text']!r}")
-        for r in runs:
-            if not any(ch.isdigit() for ch in r["text"]):
-                continue
-            x0, t, x1, b = r["box"]
-            for (p0, q0), (p1, q1) in segs:
-                for u in [i / 64 for i in range(65)]:
-                    x, y = p0 + u * (p1 - p0), q0 + u * (q1 - q0)
-                    if x0 + 0.3 < x < x1 - 0.3 and t + 0.3 < y < b - 0.3:
-                        out.append(f"a line crosses {r['text']!r}")
-                        break
-        out += [f"{r['text']!r} leaves the page" for r in runs
-                if r["box"][0] < 0 or r["box"][2] > page.width]
+    # page 1 is the drawing; the route page follows the order page
+    (page,) = [p for p in pdf.pages[1:] if "route and tool" in (p.extract_text() or "")]
+    runs = pdf_layout.text_runs(page)
+    segs = pdf_layout.stroked_segments(page)
+    out = []
+    for i, a in enumerate(runs):
+        for b in runs[i + 1:]:
+            ax0, at, ax1, ab = a["box"]
+            bx0, bt, bx1, bb = b["box"]
+            if min(ax1, bx1) - max(ax0, bx0) > 0.15 and min(ab, bb) - max(at, bt) > 0.15:
+                out.append(f"{a['text']!r} overlaps {b['text']!r}")
+    for r in runs:
+        if not any(ch.isdigit() for ch in r["text"]):
+            continue
+        x0, t, x1, b = r["box"]
+        for (p0, q0), (p1, q1) in segs:
+            for u in [i / 64 for i in range(65)]:
+                x, y = p0 + u * (p1 - p0), q0 + u * (q1 - q0)
+                if x0 + 0.3 < x < x1 - 0.3 and t + 0.3 < y < b - 0.3:
+                    out.append(f"a line crosses {r['text']!r}")
+                    break
+    out += [f"{r['text']!r} leaves the page" for r in runs
+            if r["box"][0] < 0 or r["box"][2] > page.width]
     return out
 
 
 @pytest.mark.slow
-def test_route_page_of_the_presets_keeps_its_layout(preset_pdf, preset_sheet, pdf_layout):
+def test_route_page_of_the_presets_keeps_its_layout(preset_pdf, preset_sheet, pdf_layout,
+                                                    open_pdf):
     d, path, data = preset_pdf
-    assert _route_page_faults(path, pdf_layout) == []
+    assert _route_page_faults(open_pdf(path), pdf_layout) == []
     text = preset_sheet[1]
     assert "spec sheet, route and tool" in text
     assert "The tool the parts are made on: generation 0, original" in text  # legacy route
