@@ -72,6 +72,37 @@ def _protect(text: str) -> str:
     return _KEEP.sub(lambda m: m.group(0).replace(" ", _NB), text)
 
 
+def _fitting(cur: str, words: list[str], width: float, size: float, mono: bool,
+             bold: bool) -> tuple[int, str]:
+    """How many of ``words`` join ``cur`` on its line, one by one as they come, and the
+    line they make. A line's width grows with every word (each glyph only widens the inked
+    box), so the boundary is found by measuring a few trial lines, not every one: from a
+    guess at the characters that fit, stepped one word at a time."""
+    trials, line = [], cur
+    for w in words:
+        plain = w.replace(_NB, " ")
+        line = f"{line} {plain}" if line else plain
+        trials.append(line)
+
+    def fits(k: int) -> bool:  # the first k words join the line
+        return k == 0 or width_pt(trials[k - 1], size, mono=mono, bold=bold) <= width
+
+    n = len(trials)
+    if fits(n):
+        return n, trials[-1]
+    w_all = width_pt(trials[-1], size, mono=mono, bold=bold)
+    chars = width / w_all * len(trials[-1]) if w_all > 0 else 0.0
+    k = sum(1 for t in trials if len(t) <= chars)  # the guess
+    if fits(k):
+        while k + 1 < n and fits(k + 1):
+            k += 1
+    else:
+        k -= 1
+        while k > 0 and not fits(k):
+            k -= 1
+    return k, trials[k - 1] if k else cur
+
+
 def wrap(text: str, width: float, size: float, *, mono: bool = False,
          bold: bool = False) -> list[str]:
     """Lines of ``text`` no wider than ``width`` points (every character kept). A number
@@ -81,12 +112,12 @@ def wrap(text: str, width: float, size: float, *, mono: bool = False,
         cur = ""
         words = _protect(para_).split(" ")
         while words:
-            word = words.pop(0)
+            k, cur = _fitting(cur, words, width, size, mono, bold)
+            del words[:k]
+            if not words:
+                break
+            word = words.pop(0)  # it does not fit after cur
             plain = word.replace(_NB, " ")
-            trial = f"{cur} {plain}" if cur else plain
-            if width_pt(trial, size, mono=mono, bold=bold) <= width:
-                cur = trial
-                continue
             if _NB in word and width_pt(plain, size, mono=mono, bold=bold) > width:
                 words[:0] = word.split(_NB)  # a group wider than the line: its own words
                 continue

@@ -286,7 +286,6 @@ def preset_sheet_pdf(tmp_path_factory):
     places on it, and its JSON numbers, ``(path, data)``; made once a test process and shared
     by the layout and the order tests. Read them only."""
     from registration.fiducials import place_fiducials
-
     from substrate.export.spec_sheet import spec_data, write_spec_pdf
 
     made: dict = {}

@@ -176,3 +176,60 @@ def test_no_sheet_is_a_near_empty_continuation(sheets, name):
             assert len(body) > 20, (i + 1, " ".join(body))
     finally:
         doc.close()
+
+
+def _wrap_word_by_word(text, width, size, width_pt, protect, nb):
+    """The definition the sheet's wrapping keeps: words added one at a time while the line
+    fits; a number group wider than the line falls apart into its words; a token wider than
+    the line is broken between characters."""
+    lines = []
+    for par in text.split("\n"):
+        cur, words = "", protect(par).split(" ")
+        while words:
+            word = words.pop(0)
+            plain = word.replace(nb, " ")
+            trial = f"{cur} {plain}" if cur else plain
+            if width_pt(trial, size) <= width:
+                cur = trial
+                continue
+            if nb in word and width_pt(plain, size) > width:
+                words[:0] = word.split(nb)
+                continue
+            if cur:
+                lines.append(cur)
+            if width_pt(plain, size) <= width:
+                cur = plain
+                continue
+            cur = ""
+            for ch in plain:
+                if cur and width_pt(cur + ch, size) > width:
+                    lines.append(cur)
+                    cur = ch
+                else:
+                    cur += ch
+        lines.append(cur)
+    return lines
+
+
+def test_wrap_breaks_where_a_word_by_word_fill_breaks():
+    """The wrapper measures a few trial lines per line, not every word: its lines are the
+    word-by-word fill's, on texts with number groups, units, long tokens, blanks, newlines."""
+    import random
+
+    from substrate.export import spec_layout as sl
+
+    vocab = ["the", "dimple", "pitch", "1.05 mm", "50 x 50", "+/- 5", "<= 2", "x = 12.5",
+             "sag", "157.6 um", "tolerance", "", "a", "OpticStudio", "(route: sheet 3)",
+             "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855", "10, 20",
+             "\n", "polarity", "mirrored", "frame", "100 nm", "is", "of",
+             # glyphs far narrower and wider than the average: a guess from the mean is off
+             "iiiiiiii", "l.l.l.l", "WWWWWW", "MMMMMMMMM", "i", "W"]
+    rng = random.Random(20261222)
+    for _ in range(120):
+        text = " ".join(rng.choice(vocab) for _ in range(rng.randint(1, 14)))
+        width, size = rng.uniform(25.0, 250.0), rng.choice([7.0, 8.0])
+        want = _wrap_word_by_word(text, width, size, sl.width_pt, sl._protect, sl._NB)
+        got = sl.wrap(text, width, size)
+        assert got == want, (text, width, size)
+        assert all(sl.width_pt(ln, size) <= width or len(ln) == 1 for ln in got)
+        assert "".join(got).replace(" ", "") == text.replace("\n", "").replace(" ", "")
