@@ -37,6 +37,17 @@ __all__ = ["DERIVATIVE_STEP_MM", "write_zemax_grid_sag", "write_sag_xyz"]
 
 #: finite-difference step for the Zemax slopes (mm): 0.1 um, far below a pixel
 DERIVATIVE_STEP_MM = 1e-4
+#: rows formatted per ``%`` call (a region can hold a million points)
+_CHUNK_ROWS = 65_536
+
+
+def _rows_text(row_format: str, rows: np.ndarray) -> str:
+    """``rows`` (n x k) as text, one ``row_format`` line each (no newline after the last):
+    one ``%`` over many rows at once, the same digits as formatting each number alone."""
+    fmt = row_format + "\n"
+    parts = [(fmt * len(c)) % tuple(c.ravel().tolist())
+             for c in np.array_split(rows, max(1, -(-len(rows) // _CHUNK_ROWS)))]
+    return "".join(parts)[:-1]
 
 
 def _region(design: Design, pixel_um: float, side_mm: float | None, polarity: Polarity):
@@ -99,7 +110,7 @@ def write_zemax_grid_sag(
     rows = np.column_stack([a.ravel() for a in (z, dzdx, dzdy, dxy)])
     header = f"{grid.nx} {grid.ny} {p!r} {p!r} 0 0 0\n"
     # z to 0.1 nm, slopes to 1e-7, the cross derivative to 1e-4 /mm: far below any process
-    body = "\n".join(f"{a:.7f} {b:.7f} {c:.7f} {d:.4f} 0" for a, b, c, d in rows.tolist())
+    body = _rows_text("%.7f %.7f %.7f %.4f 0", rows)
     with atomic_open(path) as fh:
         fh.write(header.encode("ascii"))
         fh.write(body.encode("ascii") + b"\n")
@@ -131,7 +142,7 @@ def write_sag_xyz(
         f"# {grid.nx} x {grid.ny} points at {grid.pixel_mm * 1e3:g} um; rows from -y to +y",
         "# x_um y_um z_um",
     ]
-    body = "\n".join(f"{a:.4f} {b:.4f} {c:.5f}" for a, b, c in pts.tolist())
+    body = _rows_text("%.4f %.4f %.5f", pts)
     with atomic_open(path) as fh:
         fh.write(("\n".join(head) + "\n" + body + "\n").encode("ascii"))
     meta.update(format="whitespace-separated x_um y_um z_um, '#' comment lines", units="um")

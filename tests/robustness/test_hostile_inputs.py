@@ -340,8 +340,9 @@ def test_no_space_left_leaves_no_temporary_and_no_manifest(tmp_path, monkeypatch
 
 @pytest.mark.slow
 def test_large_pitch_builds_without_blaming_an_option_nobody_gave(tmp_path, capsys):
-    code, _, err = run(capsys, "build", "--preset", "1.0mm", "--pitch", "20", "--out",
-                       str(tmp_path / "o"), "--formats", "step", "--polarity", "master")
+    # the sag tables cover two pitches (40 mm) whatever the plate: a 42 mm plate holds them
+    code, _, err = run(capsys, "build", "--preset", "1.0mm", "--pitch", "20", "--size", "42x42",
+                       "--out", str(tmp_path / "o"), "--formats", "step", "--polarity", "master")
     assert code == 0 and "coarsened" in err and "heightmap-pixel-um" not in err
 
 
