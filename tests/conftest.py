@@ -15,6 +15,20 @@ import pytest
 from cap_oracle import cap
 
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def pytest_configure(config):
+    """With bytecode writing off (PYTHONDONTWRITEBYTECODE, as in many CI images) every
+    process the tests start would compile the whole package again before it runs (0.5 s a
+    start here, and the tests start hundreds): the first process of the run compiles it once
+    into its ``__pycache__``, as any run with writing on does, and the others read it."""
+    if not sys.dont_write_bytecode or hasattr(config, "workerinput"):
+        return
+    import compileall
+
+    for pkg in ("substrate", "registration"):
+        compileall.compile_dir(ROOT / pkg, quiet=2)
 
 
 def _analytic_cap(d_mm: float, theta_deg: float = 70.0) -> tuple[float, float, float]:

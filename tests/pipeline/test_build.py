@@ -3,6 +3,9 @@ and a failed build that leaves no partial file."""
 
 import hashlib
 import json
+import os
+import subprocess
+import sys
 
 import pytest
 from cap_oracle import cap
@@ -62,14 +65,25 @@ def test_cli_build_writes_manifest_roles(small_build, analytic_cap):
 
 
 @pytest.mark.slow
-def test_cli_build_only_asked_formats_and_polarity(tmp_path, run_cli):
+def test_cli_build_only_asked_formats_and_polarity_and_no_cache_into_home(tmp_path):
+    """`python -m substrate build` in a child whose HOME is an empty folder and whose
+    environment names no cache folder: it writes the asked CAD files only, and nothing into
+    HOME (matplotlib's, fontconfig's, ezdxf's and Mesa's caches go to a folder of the run)."""
+    home = tmp_path / "home"
+    home.mkdir()
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("MPLCONFIGDIR", "XDG_CACHE_HOME", "MESA_SHADER_CACHE_DISABLE")}
+    env["HOME"] = str(home)
     out = tmp_path / "o"
-    r = run_cli("build", "--preset", "2.3mm", "--size", "20x20", "--fiducial-kind", "none",
-                "--polarity", "substrate", "--formats", "step", "--out", str(out))
-    assert r.returncode == 0, r.stderr
+    r = subprocess.run([sys.executable, "-m", "substrate", "build", "--preset", "2.3mm",
+                        "--size", "20x20", "--fiducial-kind", "none", "--polarity", "substrate",
+                        "--formats", "step", "--out", str(out)],
+                       env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
     roles = json.loads((out / "manifest.json").read_text())["artifacts"]
     assert "substrate_step" in roles and "substrate_stl" not in roles
     assert "master_step" not in roles
+    assert list(home.rglob("*")) == []
 
 
 @pytest.mark.parametrize("args,needle", [

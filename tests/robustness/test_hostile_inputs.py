@@ -346,20 +346,6 @@ def test_large_pitch_builds_without_blaming_an_option_nobody_gave(tmp_path, caps
     assert code == 0 and "coarsened" in err and "heightmap-pixel-um" not in err
 
 
-@pytest.mark.slow
-def test_a_build_writes_no_cache_into_home(tmp_path):
-    home = tmp_path / "home"
-    home.mkdir()
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("MPLCONFIGDIR", "XDG_CACHE_HOME", "MESA_SHADER_CACHE_DISABLE")}
-    env["HOME"] = str(home)
-    r = subprocess.run([sys.executable, "-m", "substrate", "build", *SMALL, "--out",
-                        str(tmp_path / "o"), "--formats", "step", "--polarity", "master"],
-                       env=env, capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert list(home.rglob("*")) == []
-
-
 # -- random inputs --------------------------------------------------------------------------
 NASTY = st.one_of(
     st.sampled_from([float("nan"), float("inf"), -float("inf"), -1.0, 0.0, 1e9, 1e-9, 10**400,
