@@ -100,19 +100,36 @@ def _shared_root(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
-def small_build(tmp_path_factory) -> Path:
+def made_once(tmp_path_factory):
+    """``made_once(name, make)``: the folder ``make(folder)`` made, once a run: the first
+    test process to ask runs it under a file lock, the others wait and read the folder
+    (under pytest-xdist a module's tests can land on both processes). Read it only."""
+
+    def get(name: str, make) -> Path:
+        root = _shared_root(tmp_path_factory)
+        folder, done = root / name, root / f"{name}.done"
+        with open(root / f"{name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file is closed
+            if not done.exists():
+                shutil.rmtree(folder, ignore_errors=True)  # what a failed maker left
+                make(folder)
+                done.touch()
+        return folder
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def small_build(made_once) -> Path:
     """The folder of ``substrate build SMALL_BUILD_ARGS`` (every format, both polarities),
-    built once a run: the first test process to ask builds it under a file lock, the others
-    wait and read it. Read it only; copy it (``small_build_copy``) to change anything."""
+    built once a run (``made_once``). Read it only; copy it (``small_build_copy``) to change
+    anything."""
     from substrate.cli import main
 
-    root = _shared_root(tmp_path_factory)
-    out = root / "small-build"
-    with open(root / "small-build.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file is closed
-        if not (out / "manifest.json").exists():
-            assert main(["build", *SMALL_BUILD_ARGS, "--out", str(out)]) == 0
-    return out
+    def make(out: Path) -> None:
+        assert main(["build", *SMALL_BUILD_ARGS, "--out", str(out)]) == 0
+
+    return made_once("small-build", make)
 
 
 @pytest.fixture

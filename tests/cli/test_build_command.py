@@ -95,10 +95,18 @@ def work(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def built(work) -> tuple[Path, subprocess.CompletedProcess]:
-    r = substrate("build", "small.toml", "--out", "a", *ARGS, cwd=work)
-    assert r.returncode == 0, r.stderr
-    return work / "a", r
+def built(made_once) -> tuple[Path, subprocess.CompletedProcess]:
+    """A finished build (``a``, beside its ``small.toml``) and its run, made once a run."""
+    def make(folder: Path) -> None:
+        folder.mkdir()
+        (folder / "small.toml").write_text(DESIGN_TOML)
+        r = substrate("build", "small.toml", "--out", "a", *ARGS, cwd=folder)
+        assert r.returncode == 0, r.stderr
+        (folder / "run.json").write_text(json.dumps([r.returncode, r.stdout, r.stderr]))
+
+    folder = made_once("cli-build", make)
+    code, out, err = json.loads((folder / "run.json").read_text())
+    return folder / "a", subprocess.CompletedProcess(["substrate", "build"], code, out, err)
 
 
 def test_build_produces_every_role_indexed_with_sha256(built):
@@ -132,10 +140,10 @@ def test_console_progress_per_stage_and_summary_table(built):
     assert "built in" in table[-1]
 
 
-def test_existing_folder_needs_force(built, work):
+def test_existing_folder_needs_force(built):
     folder, _ = built
     before = final_files(folder)
-    r = substrate("build", "small.toml", "--out", "a", *ARGS, cwd=work)
+    r = substrate("build", "small.toml", "--out", "a", *ARGS, cwd=folder.parent)
     assert r.returncode == 2
     assert "--force" in r.stderr and "Traceback" not in r.stderr
     assert final_files(folder) == before  # nothing touched

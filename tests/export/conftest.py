@@ -281,32 +281,24 @@ def open_pdf():
 
 
 @pytest.fixture(scope="session")
-def preset_sheet_pdf(tmp_path_factory):
+def preset_sheet_pdf(made_once):
     """``preset_sheet_pdf(name)``: the spec sheet PDF of a preset with the fiducials a build
-    places on it, and its JSON numbers, ``(path, data)``; made once a run (the first test
-    process to ask makes it under a file lock, the others wait and read it) and shared by the
-    layout and the order tests. Read them only."""
-    import fcntl
-    import os
+    places on it, and its JSON numbers, ``(path, data)``; made once a run (``made_once``) and
+    shared by the layout and the order tests. Read them only."""
     import pickle
 
     from registration.fiducials import place_fiducials
     from substrate.export.spec_sheet import spec_data, write_spec_pdf
 
-    base = tmp_path_factory.getbasetemp()
-    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
-
     def get(name: str):
-        folder = root / f"preset-sheet-{name}"
-        pdf, numbers = folder / "s.pdf", folder / "data.pickle"
-        with open(root / f"preset-sheet-{name}.lock", "w") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file is closed
-            if not numbers.exists():
-                folder.mkdir(exist_ok=True)
-                d = preset(name)
-                data = spec_data(d, {}, fiducials=[f.to_dict() for f in place_fiducials(d)])
-                write_spec_pdf(d, data, pdf)
-                numbers.write_bytes(pickle.dumps(data))  # the numbers exactly, types kept
-        return pdf, pickle.loads(numbers.read_bytes())
+        def make(folder):
+            folder.mkdir()
+            d = preset(name)
+            data = spec_data(d, {}, fiducials=[f.to_dict() for f in place_fiducials(d)])
+            write_spec_pdf(d, data, folder / "s.pdf")
+            (folder / "data.pickle").write_bytes(pickle.dumps(data))  # exactly, types kept
+
+        folder = made_once(f"preset-sheet-{name}", make)
+        return folder / "s.pdf", pickle.loads((folder / "data.pickle").read_bytes())
 
     return get
