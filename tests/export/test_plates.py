@@ -302,11 +302,20 @@ def test_spec_sheet_of_a_wafer_and_a_round_insert_keeps_its_layout(tmp_path, nam
     assert "SEMI M1" in sub["outline"]["description"] if name == "wafer_full" else \
         "flat 10 mm" in sub["outline"]["description"]
     path = write_spec_pdf(d, data, tmp_path / "s.pdf")
-    import pdfplumber
+    if name == "insert":
+        import pdfplumber
 
-    with pdfplumber.open(path) as pdf:  # parsed once: the layout and the text read from it
-        assert pdf_layout.faults(path, pdf=pdf) == []
-        text = "\n".join(pg.extract_text() for pg in pdf.pages)
+        with pdfplumber.open(path) as pdf:  # parsed once: the layout and the text read from it
+            assert pdf_layout.faults(path, pdf=pdf) == []
+            text = "\n".join(pg.extract_text() for pg in pdf.pages)
+    else:  # the layout of wafer sheets: test_spec_layout.py (100 mm and 150 mm, with marks)
+        import pypdfium2 as pdfium
+
+        doc = pdfium.PdfDocument(str(path))
+        try:
+            text = "\n".join(doc[i].get_textpage().get_text_range() for i in range(len(doc)))
+        finally:
+            doc.close()
     assert "Plate outline" in text and "Orientation" in text
     assert ("\u00d8 100 mm" if name == "wafer_full" else "\u00d8 40 mm") in text
     if name == "insert":

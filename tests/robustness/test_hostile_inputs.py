@@ -96,15 +96,18 @@ def test_design_save_refuses_a_device(tmp_path):
 @pytest.mark.slow
 def test_force_with_fewer_formats_and_another_design_leaves_only_the_new_files(
         small_build_copy, capsys):
-    out = small_build_copy  # a finished build of SMALL with every format
-    assert run(capsys, "build", *SMALL, "--out", str(out), "--force", "--formats", "step",
-               "--polarity", "substrate")[0] == 0
+    """--force over a finished build of SMALL (every format, both polarities) with another
+    design name, one CAD format and one polarity: the folder holds the new build's files and
+    nothing else (no old file, under its old name or as a role the new build has not)."""
+    out = small_build_copy
+    old = {p.name for p in out.iterdir()}
+    assert run(capsys, "build", *SMALL, "--name", "other", "--out", str(out), "--force",
+               "--formats", "step", "--polarity", "substrate")[0] == 0
     man = folder_equals_manifest(out)
     assert "master_stl" not in man["artifacts"] and "substrate_step" in man["artifacts"]
-    assert run(capsys, "build", *SMALL, "--name", "other", "--out", str(out), "--force",
-               "--formats", "stl")[0] == 0
-    man = folder_equals_manifest(out)
+    assert "substrate_stl" not in man["artifacts"] and "master_step" not in man["artifacts"]
     assert all(a["path"].startswith("other_") for a in man["artifacts"].values())
+    assert not old & {p.name for p in out.iterdir()} - {"manifest.json"}
 
 
 @pytest.mark.slow
