@@ -13,9 +13,16 @@ from pathlib import Path
 
 import pytest
 from cap_oracle import cap
+from hypothesis import settings
 
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 ROOT = Path(__file__).resolve().parent.parent
+
+# Hypothesis draws the same examples every run (a run's verdict and time do not depend on
+# the draw; a failure reproduces as it is); HYPOTHESIS_PROFILE=explore draws new ones
+settings.register_profile("repeatable", derandomize=True, database=None)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
 
 def pytest_configure(config):
