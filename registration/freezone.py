@@ -84,6 +84,7 @@ class FreeMap:
         self.__dict__.update(got)
         self.taken = np.zeros(self.gx.shape, bool)
         self.design = design
+        self._eroded: dict[tuple[str, tuple[int, int]], np.ndarray] = {}
 
     @staticmethod
     def _sample(design: Design) -> dict:
@@ -135,11 +136,21 @@ class FreeMap:
         size = self._window(x1 - x0, y1 - y0)
         gap = FEATURE_GAP_MM + self.h
         big = self._window(x1 - x0 + 2 * gap, y1 - y0 + 2 * gap)
-        e = ndimage.minimum_filter(self.edge, size=size, mode="constant", cval=-np.inf)
-        r = ndimage.minimum_filter(self.rim, size=size, mode="constant", cval=-np.inf)
+        e, r = self._eroded_map("edge", size), self._eroded_map("rim", size)
         t = ndimage.maximum_filter(self.taken, size=big, mode="constant", cval=True)
         ok = (e >= edge_c + self.h) & (r >= rim_c + self.h) & ~t
         return _shift(ok, round((y0 + y1) / (2 * self.h)), round((x0 + x1) / (2 * self.h)))
+
+    def _eroded_map(self, name: str, size: tuple[int, int]) -> np.ndarray:
+        """The least of map ``name`` over a window of ``size`` around each grid point (-inf
+        where the window leaves the grid); the maps do not change, so each size once."""
+        from scipy import ndimage
+
+        key = (name, size)
+        if key not in self._eroded:
+            self._eroded[key] = ndimage.minimum_filter(getattr(self, name), size=size,
+                                                       mode="constant", cval=-np.inf)
+        return self._eroded[key]
 
     def take(self, f: Fiducial) -> None:
         """Mark the union of a feature's part and mask boxes as taken."""
