@@ -9,6 +9,7 @@ The part: 32 x 32 mm of the 2.3 mm preset, margin 5 mm (see tests/model/test_pan
 import itertools
 import json
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -32,15 +33,22 @@ def part_alone():
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    out = tmp_path_factory.mktemp("panel")
+def built(made_once):
+    """The panel's centres, CAD and mask, made once a run; ``(design, run, manifest)`` with
+    ``run`` the build's folder, artifacts and options as the tests read them."""
     d = part_alone().replace(panel=PANEL)
-    ctx = BuildContext(design=d, out_dir=out, options=BuildOptions(polarities=("master",)))
-    ctx.options.check(d)
-    for fn in (stage_centers, stage_cad, stage_mask):
-        fn(ctx)
-    write_manifest(ctx)
-    return d, ctx, json.loads((out / "manifest.json").read_text())
+    options = BuildOptions(polarities=("master",))
+
+    def make(out):
+        ctx = BuildContext(design=d, out_dir=out, options=options)
+        ctx.options.check(d)
+        for fn in (stage_centers, stage_cad, stage_mask):
+            fn(ctx)
+        write_manifest(ctx)
+
+    out = made_once("panel-2x3", make)
+    man = json.loads((out / "manifest.json").read_text())
+    return d, SimpleNamespace(out_dir=out, artifacts=man["artifacts"], options=options), man
 
 
 def test_step_of_a_2x3_panel_reloads_as_one_solid(tmp_path, analytic_cap, read_step):
