@@ -28,8 +28,9 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 def pytest_configure(config):
     """With bytecode writing off (PYTHONDONTWRITEBYTECODE, as in many CI images) every
     process the tests start would compile the whole package again before it runs (0.5 s a
-    start here, and the tests start hundreds): the first process of the run compiles it once
-    into its ``__pycache__``, as any run with writing on does, and the others read it."""
+    start here; a full run starts at least 45 such commands): the first process of the run
+    compiles it once into its ``__pycache__``, as any run with writing on does, and the
+    others read it."""
     if not sys.dont_write_bytecode or hasattr(config, "workerinput"):
         return
     import compileall

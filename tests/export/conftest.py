@@ -280,22 +280,33 @@ def open_pdf():
         doc.close()
 
 
-@pytest.fixture(scope="session")
-def preset_sheet_pdf(made_once):
-    """``preset_sheet_pdf(name)``: the spec sheet PDF of a preset with the fiducials a build
-    places on it, and its JSON numbers, ``(path, data)``; made once a run (``made_once``) and
-    shared by the layout and the order tests. Read them only."""
-    import pickle
-
+def _sheet_with_fiducials(design, path):
+    """Write the spec sheet of ``design`` with the fiducials a build places on it; returns
+    ``(path, data)``, the PDF and its JSON numbers."""
     from registration.fiducials import place_fiducials
     from substrate.export.spec_sheet import spec_data, write_spec_pdf
+
+    data = spec_data(design, {}, fiducials=[f.to_dict() for f in place_fiducials(design)])
+    return write_spec_pdf(design, data, path), data
+
+
+@pytest.fixture(scope="session")
+def sheet_pdf():
+    """``sheet_pdf(design, path)``: the spec sheet of a design with the fiducials a build
+    places on it, written at ``path``; ``(path, data)`` with its JSON numbers."""
+    return _sheet_with_fiducials
+
+
+@pytest.fixture(scope="session")
+def preset_sheet_pdf(made_once):
+    """``preset_sheet_pdf(name)``: ``sheet_pdf`` of a preset, made once a run
+    (``made_once``) and shared by the layout and the order tests. Read them only."""
+    import pickle
 
     def get(name: str):
         def make(folder):
             folder.mkdir()
-            d = preset(name)
-            data = spec_data(d, {}, fiducials=[f.to_dict() for f in place_fiducials(d)])
-            write_spec_pdf(d, data, folder / "s.pdf")
+            _, data = _sheet_with_fiducials(preset(name), folder / "s.pdf")
             (folder / "data.pickle").write_bytes(pickle.dumps(data))  # exactly, types kept
 
         folder = made_once(f"preset-sheet-{name}", make)

@@ -8,16 +8,9 @@ import numpy as np
 import pytest
 
 from substrate import preset
-from substrate.export.spec_sheet import spec_data, write_spec_pdf
+from substrate.export.spec_sheet import spec_data
 
 pdfplumber = pytest.importorskip("pdfplumber")
-
-
-def sheet_pdf(design, tmp_path):
-    from registration.fiducials import place_fiducials
-
-    data = spec_data(design, {}, fiducials=[f.to_dict() for f in place_fiducials(design)])
-    return write_spec_pdf(design, data, tmp_path / "s.pdf"), data
 
 
 def pdf_text(pdf) -> str:
@@ -27,8 +20,9 @@ def pdf_text(pdf) -> str:
     return f"{text} {turned}"
 
 
-def sheet_text(design, tmp_path) -> tuple[str, dict]:
-    path, data = sheet_pdf(design, tmp_path)
+def sheet_text(sheet) -> tuple[str, dict]:
+    """The text of a ``sheet_pdf`` result, and its numbers."""
+    path, data = sheet
     with pdfplumber.open(path) as pdf:
         return pdf_text(pdf), data
 
@@ -73,9 +67,9 @@ def test_2_materials_shrinkage_and_as_made_numbers(preset_sheet, analytic_cap):
 
 
 @pytest.mark.slow
-def test_2_shrinkage_scales_the_as_made_numbers(tmp_path, analytic_cap):
+def test_2_shrinkage_scales_the_as_made_numbers(tmp_path, analytic_cap, sheet_pdf):
     d = preset("1.0mm").replace(order={"shrinkage_pct": [0.6]})
-    text, data = sheet_text(d, tmp_path)
+    text, data = sheet_text(sheet_pdf(d, tmp_path / "s.pdf"))
     R, h, _ = analytic_cap(1.0)
     k = 1 / (1 - 0.006)
     assert f"as made (scale {k:.5f})" in text
@@ -183,10 +177,10 @@ def test_sheet_defects_of_the_old_sheet_are_gone(preset_sheet, analytic_cap):
 
 
 @pytest.mark.slow
-def test_explicit_values_are_not_marked_default(tmp_path):
+def test_explicit_values_are_not_marked_default(tmp_path, sheet_pdf):
     d = preset("2.3mm").replace(order={"quantity": 40, "coating_metal": "silver",
                                        "mask": "chrome", "position_um": 7.0})
-    text, _ = sheet_text(d, tmp_path)
+    text, _ = sheet_text(sheet_pdf(d, tmp_path / "s.pdf"))
     assert "40 parts" in text and "40 parts (default)" not in text
     assert "silver" in text and "within 7 um (radius) of nominal, relative to A|B|C" in text
     assert "(default, derived)" in text  # the rotation still is
